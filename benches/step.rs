@@ -1,17 +1,22 @@
 //! Time-step benchmarks: each phase of a step and the whole step, for the paper channel
-//! (preset `poiseuille`, 50 x 20 with walls, about 4,400 particles) and a channel ten times
-//! longer (`geometry.length = 500`, about 44,000 particles).
+//! (preset `poiseuille`, 50 x 20 with walls, 4,400 particles) and a channel 25 times longer and
+//! about 10 times wider (1250 x 198, 1,000,000 particles; its wall layers are relaxed for 0.2
+//! instead of 2 time units, which changes the set-up time, not the step).
 //!
 //! Run with `cargo bench --bench step` (add `-- --quick` for a fast check, or a filter such as
 //! `-- pair_forces`).
 //!
 //! Group `step` (one rayon thread, a pool built once and entered with `pool.install`):
-//! - `neighbour_build`: `CellList::build` at the current positions;
+//! - `neighbour_build`: a full rebuild of the Verlet pair list (`PairList::update` after
+//!   `invalidate`; the cell list of width r_c + skin and the pair search). A run rebuilds every
+//!   few steps (the run summary prints how often), so this is not paid every step;
 //! - `pair_forces`: `interactions::pair_pass` without substrate (`poiseuille` state);
 //! - `pair_forces_exchange`: `pair_pass` with `ExchangeParams::new(3.3, 0.0)` (`fig2` state,
-//!   substrate on);
+//!   substrate on); the substrate exchange costs the difference;
 //! - `integrate`: `integrate::predict` followed by `integrate::correct` (with the forces held
 //!   fixed, so velocities drift; the arithmetic is the same whatever the values);
+//! - `biology`: `Simulation::transport_and_react` (substrate update, Monod uptake, growth and
+//!   spreading) on the inoculated `fig2` state;
 //! - `step_poiseuille`: `Simulation::advance` on `poiseuille`;
 //! - `step_fig2`: `Simulation::advance` on `fig2` after inoculation (equilibration set to 0 so
 //!   the biofilm is inoculated on the first step, taken before measuring).
@@ -28,11 +33,11 @@ use std::hint::black_box;
 use std::sync::{Mutex, OnceLock};
 use std::time::Duration;
 
-use biofilm_dpd::cells::CellList;
 use biofilm_dpd::config::Config;
 use biofilm_dpd::forces::{Mobility, PairTable};
 use biofilm_dpd::integrate::{correct, predict};
 use biofilm_dpd::interactions::{PassSettings, Workspace, pair_pass};
+use biofilm_dpd::neighbours::PairList;
 use biofilm_dpd::presets::preset;
 use biofilm_dpd::rng::Stream;
 use biofilm_dpd::sim::Simulation;
@@ -42,7 +47,7 @@ use rayon::{ThreadPool, ThreadPoolBuilder};
 
 /// The states of one system size.
 struct System {
-    /// "50x20" or "500x20".
+    /// "50x20" or "1250x198".
     label: &'static str,
     /// `poiseuille` (no substrate).
     flow: Simulation,
@@ -54,7 +59,7 @@ struct System {
 fn systems() -> &'static Mutex<Vec<System>> {
     static SYSTEMS: OnceLock<Mutex<Vec<System>>> = OnceLock::new();
     SYSTEMS.get_or_init(|| {
-        let sizes = [("50x20", None), ("500x20", Some(500.0))];
+        let sizes = [("50x20", None), ("1250x198", Some((1250.0, 198.0)))];
         let systems = sizes
             .into_iter()
             .map(|(label, length)| {
@@ -76,11 +81,14 @@ fn systems() -> &'static Mutex<Vec<System>> {
     })
 }
 
-/// Preset `name`, optionally with the channel length changed.
-fn config(name: &str, length: Option<f64>) -> Config {
+/// Preset `name`, optionally with the channel length and width changed (and then a shorter
+/// relaxation of the wall layers, to keep the set-up short).
+fn config(name: &str, size: Option<(f64, f64)>) -> Config {
     let mut c = preset(name).expect("preset exists");
-    if let Some(l) = length {
-        c.geometry.length = l;
+    if let Some((length, width)) = size {
+        c.geometry.length = length;
+        c.geometry.width = width;
+        c.geometry.wall_relaxation = 0.2;
     }
     c
 }
@@ -111,11 +119,17 @@ fn phases(c: &mut Criterion) {
         let n = sys.flow.particles.len() as u64;
         group.throughput(Throughput::Elements(n));
 
-        // Neighbour build.
-        let mut cells = CellList::new(&sys.flow.domain);
-        let p = &sys.flow.particles;
+        // Neighbour build: a full rebuild of the pair list.
+        let skin = sys.flow.config.run.neighbour_skin;
+        let mut list = PairList::new(&sys.flow.domain, skin);
+        let (p, domain) = (&sys.flow.particles, &sys.flow.domain);
         group.bench_function(BenchmarkId::new("neighbour_build", sys.label), |b| {
-            pool.install(|| b.iter(|| cells.build(black_box(&p.x), black_box(&p.y))))
+            pool.install(|| {
+                b.iter(|| {
+                    list.invalidate();
+                    list.update(black_box(&p.x), black_box(&p.y), &p.id, &p.kind, domain)
+                })
+            })
         });
 
         // Pair forces, without and with substrate exchange.
@@ -128,13 +142,13 @@ fn phases(c: &mut Criterion) {
             let s = settings(&table, sim, exchange);
             let mut p = sim.particles.clone();
             let (vx, vy) = (p.vx.clone(), p.vy.clone());
-            let mut cells = CellList::new(&sim.domain);
-            cells.build(&p.x, &p.y);
+            let mut list = PairList::new(&sim.domain, sim.config.run.neighbour_skin);
+            pool.install(|| list.update(&p.x, &p.y, &p.id, &p.kind, &sim.domain));
             let mut rate = vec![0.0; p.len()];
             let mut work = Workspace::default();
             group.throughput(Throughput::Elements(p.len() as u64));
             group.bench_function(BenchmarkId::new(name, sys.label), |b| {
-                pool.install(|| b.iter(|| pair_pass(&cells, &sim.domain, &mut p, (&vx, &vy), &s, &mut rate, &mut work)))
+                pool.install(|| b.iter(|| pair_pass(&list, &sim.domain, &mut p, (&vx, &vy), &s, &mut rate, &mut work)))
             });
         }
 
@@ -151,6 +165,14 @@ fn phases(c: &mut Criterion) {
                     correct(&mut p, mobility, dt);
                 })
             })
+        });
+
+        // Biology: substrate update, uptake, growth and spreading, on a copy of the fig2 state.
+        let mut growth = sys.growth.clone();
+        let dt = growth.config.dpd.dt;
+        group.throughput(Throughput::Elements(growth.particles.len() as u64));
+        group.bench_function(BenchmarkId::new("biology", sys.label), |b| {
+            pool.install(|| b.iter(|| growth.transport_and_react(dt)))
         });
 
         // The whole step.
@@ -183,7 +205,7 @@ fn threads2(c: &mut Criterion) {
 }
 
 fn short() -> Criterion {
-    Criterion::default().measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1)).sample_size(20)
+    Criterion::default().measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1)).sample_size(10)
 }
 
 criterion_group! {

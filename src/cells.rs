@@ -72,6 +72,8 @@ pub struct CellList {
     inv_h: f64,
     periodic_y: bool,
     y0: f64,
+    /// Squared pair cut-off of the traversal [r_c^2]: 1, or (1 + skin)^2 for a Verlet list.
+    cutoff2: f64,
     /// `start[c]..start[c + 1]` indexes `members` for cell c.
     start: Vec<u32>,
     /// Storage slots grouped by cell.
@@ -85,8 +87,14 @@ pub struct CellList {
 impl CellList {
     /// An empty cell list for `domain`; cells are as small as possible but at least r_c = 1.
     pub fn new(domain: &Domain) -> CellList {
-        let nx = (domain.lx.floor() as usize).max(1);
-        let ny = (domain.ly.floor() as usize).max(1);
+        CellList::with_cutoff(domain, 1.0)
+    }
+
+    /// An empty cell list whose traversal visits the pairs closer than `cutoff` [r_c] (>= 1);
+    /// cells are as small as possible but at least `cutoff` wide.
+    pub fn with_cutoff(domain: &Domain, cutoff: f64) -> CellList {
+        let nx = ((domain.lx / cutoff).floor() as usize).max(1);
+        let ny = ((domain.ly / cutoff).floor() as usize).max(1);
         assert!(nx >= 3, "the periodic x direction needs at least 3 cells (length >= 3)");
         assert!(!domain.periodic_y || ny >= 3, "a periodic y direction needs at least 3 cells");
         CellList {
@@ -96,6 +104,7 @@ impl CellList {
             inv_h: ny as f64 / domain.ly,
             periodic_y: domain.periodic_y,
             y0: domain.y0,
+            cutoff2: cutoff * cutoff,
             start: vec![0; nx * ny + 1],
             members: Vec::new(),
             cell_of: Vec::new(),
@@ -187,47 +196,26 @@ impl CellList {
         (w * self.ny / workers)..((w + 1) * self.ny / workers)
     }
 
-    /// Visits every pair within r_c = 1 whose half-stencil home cell lies in rows `rows`, in
-    /// canonical orientation. Each unordered pair of the whole box has exactly one home cell.
+    /// Visits the cell pairs of the half stencil whose home cell lies in rows `rows`: for each
+    /// home cell, `visit(home, None)` for the pairs inside it, then `visit(home, Some(other))` for
+    /// the right, upper-left, upper and upper-right neighbours (wrapping in the periodic
+    /// directions). Cells are given as ranges of [`Self::cell_order`]. Every unordered pair of
+    /// particles of the whole box within the cell width lies in exactly one visited cell pair.
+    /// The one stencil of the code: [`Self::for_each_pair_in_rows`] and the Verlet list build
+    /// both traverse it.
     #[inline]
-    pub fn for_each_pair_in_rows(
+    pub fn for_each_cell_pair_in_rows(
         &self,
         rows: Range<usize>,
-        x: &[f64],
-        y: &[f64],
-        id: &[u32],
-        domain: &Domain,
-        mut visit: impl FnMut(Pair),
+        mut visit: impl FnMut(Range<usize>, Option<Range<usize>>),
     ) {
         let nx = self.nx as isize;
-        // Half stencil: the home cell, then right, upper-left, upper, upper-right.
         const STENCIL: [(isize, isize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
-        // The distance is computed in storage order and the pair turned to canonical orientation
-        // only when it is within the cut-off: negation and the minimum image commute exactly
-        // (a - b = -(b - a) in IEEE arithmetic, and the image tests are strict), so the result is
-        // the same as orienting first.
-        let mut emit = |i: usize, j: usize| {
-            let raw_dx = x[i] - x[j];
-            let dx = domain.image_x(raw_dx);
-            let dy = domain.image_y(y[i] - y[j]);
-            let r2 = dx * dx + dy * dy;
-            if r2 < 1.0 {
-                let wraps_x = dx != raw_dx;
-                if id[i] < id[j] {
-                    visit(Pair { a: i, b: j, dx, dy, r2, wraps_x });
-                } else {
-                    visit(Pair { a: j, b: i, dx: -dx, dy: -dy, r2, wraps_x });
-                }
-            }
-        };
+        let range = |c: usize| self.start[c] as usize..self.start[c + 1] as usize;
         for cy in rows {
             for cx in 0..self.nx {
-                let home = self.cell(cy * self.nx + cx);
-                for (k, &i) in home.iter().enumerate() {
-                    for &j in &home[k + 1..] {
-                        emit(i as usize, j as usize);
-                    }
-                }
+                let home = range(cy * self.nx + cx);
+                visit(home.clone(), None);
                 for (ox, oy) in STENCIL {
                     let ny = cy as isize + oy;
                     let ny = if ny >= self.ny as isize {
@@ -239,7 +227,57 @@ impl CellList {
                         ny
                     };
                     let ncx = (cx as isize + ox).rem_euclid(nx);
-                    let other = self.cell(ny as usize * self.nx + ncx as usize);
+                    visit(home.clone(), Some(range(ny as usize * self.nx + ncx as usize)));
+                }
+            }
+        }
+    }
+
+    /// Visits every pair within the cut-off (r_c = 1 unless built `with_cutoff`) whose
+    /// half-stencil home cell lies in rows `rows`, in canonical orientation. Each unordered pair
+    /// of the whole box has exactly one home cell.
+    #[inline]
+    pub fn for_each_pair_in_rows(
+        &self,
+        rows: Range<usize>,
+        x: &[f64],
+        y: &[f64],
+        id: &[u32],
+        domain: &Domain,
+        mut visit: impl FnMut(Pair),
+    ) {
+        // The distance is computed in storage order and the pair turned to canonical orientation
+        // only when it is within the cut-off: negation and the minimum image commute exactly
+        // (a - b = -(b - a) in IEEE arithmetic, and the image tests are strict), so the result is
+        // the same as orienting first.
+        let cutoff2 = self.cutoff2;
+        let mut emit = |i: usize, j: usize| {
+            let raw_dx = x[i] - x[j];
+            let dx = domain.image_x(raw_dx);
+            let dy = domain.image_y(y[i] - y[j]);
+            let r2 = dx * dx + dy * dy;
+            if r2 < cutoff2 {
+                let wraps_x = dx != raw_dx;
+                if id[i] < id[j] {
+                    visit(Pair { a: i, b: j, dx, dy, r2, wraps_x });
+                } else {
+                    visit(Pair { a: j, b: i, dx: -dx, dy: -dy, r2, wraps_x });
+                }
+            }
+        };
+        let members = &self.members;
+        self.for_each_cell_pair_in_rows(rows, |home, other| {
+            let home = &members[home];
+            match other {
+                None => {
+                    for (k, &i) in home.iter().enumerate() {
+                        for &j in &home[k + 1..] {
+                            emit(i as usize, j as usize);
+                        }
+                    }
+                }
+                Some(other) => {
+                    let other = &members[other];
                     for &i in home {
                         for &j in other {
                             emit(i as usize, j as usize);
@@ -247,7 +285,12 @@ impl CellList {
                     }
                 }
             }
-        }
+        });
+    }
+
+    /// Squared cut-off of the traversal [r_c^2].
+    pub fn cutoff2(&self) -> f64 {
+        self.cutoff2
     }
 }
 

@@ -203,6 +203,10 @@ pub struct Run {
     /// Steps between re-sorts of particle storage by cell (locality only; results do not depend
     /// on it). Range: >= 1.
     pub resort_interval: u64,
+    /// Skin of the Verlet pair list [r_c]: pairs within r_c + skin are listed and the list is
+    /// rebuilt when a particle has moved skin / 2 (speed only; results do not depend on it; 0
+    /// rebuilds every step). Range: [0, 1].
+    pub neighbour_skin: f64,
 }
 
 /// Outputs.
@@ -303,6 +307,7 @@ impl Default for Run {
             initial_flow: InitialFlow::Rest,
             nu_initial: 0.224,
             resort_interval: 100,
+            neighbour_skin: 0.3,
         }
     }
 }
@@ -484,6 +489,7 @@ impl Config {
         }
         require(r.nu_initial.is_finite() && r.nu_initial > 0.0, "run.nu_initial", r.nu_initial, "> 0")?;
         require(r.resort_interval >= 1, "run.resort_interval", r.resort_interval, ">= 1")?;
+        require((0.0..=1.0).contains(&r.neighbour_skin), "run.neighbour_skin", r.neighbour_skin, "in [0, 1]")?;
         let o = &self.output;
         require(
             o.bins[0] >= 1 && o.bins[1] >= 1 && o.bins[0] <= 10_000 && o.bins[1] <= 10_000,

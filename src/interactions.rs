@@ -1,18 +1,21 @@
-//! The pair pass: one traversal of the cell-list pairs that evaluates the DPD force kernel
+//! The pair pass: one traversal of the Verlet-list pairs that evaluates the DPD force kernel
 //! (Eqs. 15-18) and the substrate exchange kernel (Eq. 19) for each pair.
 //!
 //! Determinism: pair random numbers are keyed by (seed, stream, step, min id, max id); each pair
 //! is evaluated in canonical orientation (smaller id first); and per-particle sums are kept in
 //! 64-bit fixed point (2^-40 resolution), whose addition is exact and so independent of the order
-//! in which pairs arrive. Threads each fill their own buffers over a block of cell rows and the
-//! buffers are added; the result is bit-identical for any thread count and storage order, and the
+//! in which pairs arrive. Threads each fill their own buffers over a contiguous share of the
+//! pair list (over the window of slots that share touches) and the buffers are added; the result is bit-identical for any thread count and storage order, and the
 //! pair forces and exchanges cancel exactly (total momentum and substrate are conserved by the
 //! pair terms to the last bit of the fixed-point sum).
 
-use crate::bonds::bond_force;
-use crate::cells::{CellList, Domain, Pair};
-use crate::forces::{PairTable, dpd_pair};
-use crate::rng::{Stream, pair_words, unit_variance};
+use crate::bonds::{Bond, bond_force};
+use std::ops::Range;
+
+use crate::cells::Domain;
+use crate::forces::{PairCoefficients, PairTable, dpd_pair};
+use crate::neighbours::{PairList, Segment};
+use crate::rng::{LANES, Stream, pair_words, pair_words_lanes, unit_variance};
 use crate::state::{ParticleKind, Particles};
 use crate::substrate::{ExchangeParams, exchange_pair};
 use rayon::prelude::*;
@@ -30,16 +33,93 @@ fn to_fixed(v: f64) -> i64 {
     (v * FIXED_SCALE) as i64
 }
 
-/// Fixed-point sums of one worker.
+/// 1.5 * 2^52: adding it to an integer-valued f64 of magnitude below 2^51 puts the integer in the
+/// low mantissa bits exactly.
+const MAGIC: f64 = 6_755_399_441_055_744.0;
+
+/// [`to_fixed`] of every lane, bit for bit, in arithmetic that SIMD units have (x86 before
+/// AVX-512 has no packed f64 -> i64 conversion): truncate, then read the integer from the
+/// mantissa after adding [`MAGIC`]. That is exact while |v| 2^40 < 2^51 (|v| < 2048, far beyond
+/// any pair force or exchange rate of a healthy run); otherwise, or for NaN, every lane is
+/// converted by [`to_fixed`] itself.
+#[inline(always)]
+fn to_fixed_lanes(v: &[f64; LANES]) -> [i64; LANES] {
+    let mut out = [0i64; LANES];
+    let mut exact = true;
+    for l in 0..LANES {
+        let t = (v[l] * FIXED_SCALE).trunc();
+        exact &= t.abs() < 2_251_799_813_685_248.0;
+        out[l] = (t + MAGIC).to_bits() as i64 - MAGIC.to_bits() as i64;
+    }
+    if !exact {
+        for l in 0..LANES {
+            out[l] = to_fixed(v[l]);
+        }
+    }
+    out
+}
+
+/// Listed pairs examined per block: the block's pairs within r_c are gathered into a short
+/// buffer (which stays in the L1 cache) and then handed to the kernels `LANES` at a time.
+const BLOCK: usize = 512;
+
+/// The pairs within r_c of one block of the list, in canonical orientation, as lane-ready
+/// arrays; entries `..len` are valid (the rest hold stale candidates, masked out by the kernel).
+#[derive(Clone, Debug)]
+struct Batch {
+    /// Slots of the smaller-id and the larger-id particle.
+    a: Vec<u32>,
+    b: Vec<u32>,
+    /// Their ids.
+    lo: Vec<u32>,
+    hi: Vec<u32>,
+    /// x_a - x_b and y_a - y_b, minimum image [r_c]; squared distance [r_c^2].
+    dx: Vec<f64>,
+    dy: Vec<f64>,
+    r2: Vec<f64>,
+    /// Whether the pair interacts across the periodic x boundary.
+    wraps_x: Vec<bool>,
+    len: usize,
+}
+
+impl Default for Batch {
+    fn default() -> Batch {
+        // Room for a whole block plus one partial group of lanes past it.
+        let n = BLOCK + LANES;
+        Batch {
+            a: vec![0; n],
+            b: vec![0; n],
+            lo: vec![0; n],
+            hi: vec![1; n],
+            dx: vec![0.0; n],
+            dy: vec![0.0; n],
+            r2: vec![0.25; n],
+            wraps_x: vec![false; n],
+            len: 0,
+        }
+    }
+}
+
+/// `LANES` consecutive elements of `v` from `first`.
+#[inline(always)]
+fn lanes<T: Copy>(v: &[T], first: usize) -> &[T; LANES] {
+    v[first..first + LANES].try_into().expect("LANES elements")
+}
+
+/// Fixed-point sums of one worker over its window of slots, and its scratch.
 #[derive(Clone, Debug, Default)]
 struct WorkerSums {
+    /// Slots its segment touches; the sums are indexed by slot - window.start.
+    window: Range<usize>,
     fx: Vec<i64>,
     fy: Vec<i64>,
     dc: Vec<i64>,
+    batch: Batch,
 }
 
 impl WorkerSums {
-    fn reset(&mut self, n: usize, substrate: bool) {
+    fn reset(&mut self, substrate: bool) {
+        let n = self.window.len();
         for v in [&mut self.fx, &mut self.fy] {
             v.clear();
             v.resize(n, 0);
@@ -48,6 +128,12 @@ impl WorkerSums {
         if substrate {
             self.dc.resize(n, 0);
         }
+    }
+
+    /// This worker's sum for slot `k` in `pick` (0 outside its window).
+    #[inline]
+    fn at(&self, k: usize, pick: fn(&WorkerSums) -> &Vec<i64>) -> i64 {
+        if self.window.contains(&k) { pick(self)[k - self.window.start] } else { 0 }
     }
 }
 
@@ -83,49 +169,226 @@ fn carries_substrate(kind: ParticleKind) -> bool {
     kind != ParticleKind::Wall
 }
 
-/// Evaluates both kernels for one pair and adds the results to `sums`.
-#[inline]
-fn visit_pair(sums: &mut WorkerSums, pair: Pair, p: &Particles, vel: (&[f64], &[f64]), s: &PassSettings) {
-    let (a, b) = (pair.a, pair.b);
-    let (ka, kb) = (p.kind[a], p.kind[b]);
-    let force = s.table.active(ka, kb);
-    let exchange = match s.exchange {
-        Some(e) if carries_substrate(ka) && carries_substrate(kb) && (s.exchange_across_x || !pair.wraps_x) => Some(e),
-        _ => None,
-    };
-    if !force && exchange.is_none() {
-        return;
-    }
-    let r = pair.r2.sqrt();
-    let words = pair_words(s.seed, s.stream, s.step, p.id[a], p.id[b]);
-    if force {
-        let (ex, ey) = (pair.dx / r, pair.dy / r);
-        let e_dot_v = ex * (vel.0[a] - vel.0[b]) + ey * (vel.1[a] - vel.1[b]);
-        let xi = unit_variance(words[WORD_FORCE]);
-        let mut parts = dpd_pair(r, e_dot_v, s.table.coefficients(ka, kb), xi, s.inv_sqrt_dt);
-        if let Some(bond) = s.table.bond(ka, kb) {
-            parts.conservative += bond_force(r, bond);
+/// Per pair of kinds (index 3 kind_a + kind_b), what the lane kernel needs from the
+/// [`PairTable`] and the exchange settings, flattened into plain arrays.
+#[derive(Clone, Copy, Debug)]
+struct LaneTable {
+    /// Whether the pair exerts a force.
+    force: [bool; PAIRS_OF_KINDS],
+    /// Whether the pair exchanges substrate (both carry it).
+    exchange: [bool; PAIRS_OF_KINDS],
+    coefficients: [PairCoefficients; PAIRS_OF_KINDS],
+    /// The bond of Eq. (22); pairs without one get strength 0 and r_0 = 0, whose force is 0.
+    bond: [Bond; PAIRS_OF_KINDS],
+}
+
+const PAIRS_OF_KINDS: usize = ParticleKind::COUNT * ParticleKind::COUNT;
+
+impl LaneTable {
+    fn new(s: &PassSettings) -> LaneTable {
+        use ParticleKind::*;
+        let kinds = [Fluid, Biofilm, Wall];
+        let none = Bond { strength: 0.0, r_e: 1.0, r_0: 0.0 };
+        let mut t = LaneTable {
+            force: [false; PAIRS_OF_KINDS],
+            exchange: [false; PAIRS_OF_KINDS],
+            coefficients: [PairCoefficients { a: 0.0, gamma: 0.0, sigma: 0.0 }; PAIRS_OF_KINDS],
+            bond: [none; PAIRS_OF_KINDS],
+        };
+        for p in kinds {
+            for q in kinds {
+                let k = p as usize * ParticleKind::COUNT + q as usize;
+                t.force[k] = s.table.active(p, q);
+                t.exchange[k] = s.exchange.is_some() && carries_substrate(p) && carries_substrate(q);
+                t.coefficients[k] = *s.table.coefficients(p, q);
+                t.bond[k] = s.table.bond(p, q).copied().unwrap_or(none);
+            }
         }
-        let f = parts.total();
-        let (qx, qy) = (to_fixed(f * ex), to_fixed(f * ey));
-        sums.fx[a] += qx;
-        sums.fy[a] += qy;
-        sums.fx[b] -= qx;
-        sums.fy[b] -= qy;
-    }
-    if let Some(e) = exchange {
-        let xi = unit_variance(words[WORD_SUBSTRATE]);
-        let q = to_fixed(exchange_pair(r, p.c_s[a], p.c_s[b], &e, xi, s.inv_sqrt_dt));
-        sums.dc[a] += q;
-        sums.dc[b] -= q;
+        t
     }
 }
 
-/// Runs the pair pass: writes the pair force into `p.fx`, `p.fy` [energy / r_c] (velocities for
-/// the dissipative force are `vel`, the predicted velocities of the integrator) and, when
-/// substrate is exchanged, the exchange rate into `rate` [1 / time].
+/// Evaluates both kernels for the `m` <= `LANES` pairs of `batch` from `first` and adds the
+/// results to `sums`: gathers the pairs' velocities, kinds and concentrations into lane arrays,
+/// draws their noise, evaluates the kernels lane by lane in straight-line arithmetic (which the
+/// compiler turns into SIMD), and scatters the fixed-point results. Lanes past `m` and lanes
+/// whose kinds exert no force or exchange no substrate contribute exactly 0.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn visit_lanes(
+    sums: &mut WorkerSums,
+    batch: &Batch,
+    first: usize,
+    m: usize,
+    p: &Particles,
+    vel: (&[f64], &[f64]),
+    s: &PassSettings,
+    t: &LaneTable,
+) {
+    let (a, b) = (lanes(&batch.a, first), lanes(&batch.b, first));
+    let (dx, dy, r2) = (lanes(&batch.dx, first), lanes(&batch.dy, first), lanes(&batch.r2, first));
+    let (mut dvx, mut dvy) = ([0.0; LANES], [0.0; LANES]);
+    let (mut c_a, mut c_b) = ([0.0; LANES], [0.0; LANES]);
+    let mut force = [false; LANES];
+    let mut exchange = [false; LANES];
+    let mut coefficients = [PairCoefficients { a: 0.0, gamma: 0.0, sigma: 0.0 }; LANES];
+    let mut bond = [Bond { strength: 0.0, r_e: 1.0, r_0: 0.0 }; LANES];
+    for l in 0..m {
+        let (a, b) = (a[l] as usize, b[l] as usize);
+        let k = p.kind[a] as usize * ParticleKind::COUNT + p.kind[b] as usize;
+        dvx[l] = vel.0[a] - vel.0[b];
+        dvy[l] = vel.1[a] - vel.1[b];
+        force[l] = t.force[k];
+        exchange[l] = t.exchange[k] && (s.exchange_across_x || !batch.wraps_x[first + l]);
+        if exchange[l] {
+            c_a[l] = p.c_s[a];
+            c_b[l] = p.c_s[b];
+        }
+        coefficients[l] = t.coefficients[k];
+        bond[l] = t.bond[k];
+    }
+    let words = pair_words_lanes(s.seed, s.stream, s.step, lanes(&batch.lo, first), lanes(&batch.hi, first));
+    let (mut fx, mut fy, mut rate) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+    for l in 0..LANES {
+        let r = r2[l].sqrt();
+        let (ex, ey) = (dx[l] / r, dy[l] / r);
+        let e_dot_v = ex * dvx[l] + ey * dvy[l];
+        let mut parts = dpd_pair(r, e_dot_v, &coefficients[l], unit_variance(words[WORD_FORCE][l]), s.inv_sqrt_dt);
+        // A pair without a bond adds an exact 0 (its r_0 is 0).
+        parts.conservative += bond_force(r, &bond[l]);
+        let f = parts.total();
+        fx[l] = if force[l] { f * ex } else { 0.0 };
+        fy[l] = if force[l] { f * ey } else { 0.0 };
+    }
+    if let Some(e) = &s.exchange {
+        let mut exchange_lanes = |e: &ExchangeParams| {
+            for l in 0..LANES {
+                let xi = unit_variance(words[WORD_SUBSTRATE][l]);
+                let q = exchange_pair(r2[l].sqrt(), c_a[l], c_b[l], e, xi, s.inv_sqrt_dt);
+                rate[l] = if exchange[l] { q } else { 0.0 };
+            }
+        };
+        // Two copies of the loop, so that the one without fluctuations (the default) is compiled
+        // without their square root.
+        if e.noise_factor == 0.0 {
+            exchange_lanes(&ExchangeParams { noise_factor: 0.0, ..*e })
+        } else {
+            exchange_lanes(e)
+        }
+    }
+    let (qx, qy) = (to_fixed_lanes(&fx), to_fixed_lanes(&fy));
+    let qc = if s.exchange.is_some() { to_fixed_lanes(&rate) } else { [0; LANES] };
+    let start = sums.window.start;
+    for l in 0..m {
+        let (sa, sb) = (a[l] as usize - start, b[l] as usize - start);
+        sums.fx[sa] += qx[l];
+        sums.fy[sa] += qy[l];
+        sums.fx[sb] -= qx[l];
+        sums.fy[sb] -= qy[l];
+    }
+    if s.exchange.is_some() {
+        for l in 0..m {
+            sums.dc[a[l] as usize - start] += qc[l];
+            sums.dc[b[l] as usize - start] -= qc[l];
+        }
+    }
+}
+
+/// One worker's share of the pair pass: one segment of the list, block by block; the pairs of a
+/// block within r_c are gathered first, then evaluated `LANES` at a time.
+#[inline(always)]
+fn run_worker(
+    sums: &mut WorkerSums,
+    list: &Segment,
+    domain: &Domain,
+    p: &Particles,
+    vel: (&[f64], &[f64]),
+    s: &PassSettings,
+) {
+    sums.window = list.window();
+    sums.reset(s.exchange.is_some());
+    let table = LaneTable::new(s);
+    let mut batch = std::mem::take(&mut sums.batch);
+    let entries = 0..list.len();
+    let mut start = entries.start;
+    while start < entries.end {
+        let end = (start + BLOCK).min(entries.end);
+        // Every entry is written and the count advanced only for pairs within r_c: no
+        // data-dependent branch (about 60% of the entries are kept).
+        // A local count keeps the loop-carried dependency in a register.
+        let mut n = 0;
+        for k in start..end {
+            let (a, b) = list.entry(k);
+            let (lo, hi) = list.entry_ids(k);
+            // The same arithmetic as the cell-list traversal: difference, then minimum image.
+            let raw_dx = p.x[a] - p.x[b];
+            let dx = domain.image_x(raw_dx);
+            let dy = domain.image_y(p.y[a] - p.y[b]);
+            let r2 = dx * dx + dy * dy;
+            batch.a[n] = a as u32;
+            batch.b[n] = b as u32;
+            batch.lo[n] = lo;
+            batch.hi[n] = hi;
+            batch.dx[n] = dx;
+            batch.dy[n] = dy;
+            batch.r2[n] = r2;
+            batch.wraps_x[n] = dx != raw_dx;
+            n += (r2 < 1.0) as usize;
+        }
+        batch.len = n;
+        for first in (0..batch.len).step_by(LANES) {
+            let m = (batch.len - first).min(LANES);
+            visit_lanes(sums, &batch, first, m, p, vel, s, &table);
+        }
+        start = end;
+    }
+    sums.batch = batch;
+}
+
+/// [`run_worker`] compiled for AVX2, so that the lanes of the noise evaluate in 256-bit
+/// registers. The arithmetic is the same IEEE arithmetic (Rust never fuses multiply-adds), so
+/// the results are bit-identical to the portable build.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn run_worker_avx2(
+    sums: &mut WorkerSums,
+    list: &Segment,
+    domain: &Domain,
+    p: &Particles,
+    vel: (&[f64], &[f64]),
+    s: &PassSettings,
+) {
+    run_worker(sums, list, domain, p, vel, s)
+}
+
+/// [`run_worker`] with the widest instruction set the CPU offers.
+fn run_worker_dispatch(
+    sums: &mut WorkerSums,
+    list: &Segment,
+    domain: &Domain,
+    p: &Particles,
+    vel: (&[f64], &[f64]),
+    s: &PassSettings,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 support was just detected.
+        unsafe { run_worker_avx2(sums, list, domain, p, vel, s) };
+        return;
+    }
+    run_worker(sums, list, domain, p, vel, s)
+}
+
+/// Runs the pair pass over the pairs of `list` (which must be up to date for the current
+/// positions, see [`PairList::update`]): writes the pair force into `p.fx`, `p.fy`
+/// [energy / r_c] (velocities for the dissipative force are `vel`, the predicted velocities of
+/// the integrator) and, when substrate is exchanged, the exchange rate into `rate` [1 / time].
+/// One worker per segment of the list, in parallel.
 pub fn pair_pass(
-    cells: &CellList,
+    list: &PairList,
     domain: &Domain,
     p: &mut Particles,
     vel: (&[f64], &[f64]),
@@ -135,25 +398,21 @@ pub fn pair_pass(
 ) {
     let n = p.len();
     let substrate = settings.exchange.is_some();
-    let workers = cells.workers(rayon::current_num_threads());
-    work.workers.resize_with(workers, WorkerSums::default);
+    let segments = list.segments();
+    work.workers.resize_with(segments.len(), WorkerSums::default);
     {
         let p: &Particles = p;
-        let run = |(w, sums): (usize, &mut WorkerSums)| {
-            sums.reset(n, substrate);
-            cells.for_each_pair_in_rows(cells.row_chunk(w, workers), &p.x, &p.y, &p.id, domain, |pair| {
-                visit_pair(sums, pair, p, vel, settings)
-            });
-        };
-        if workers == 1 {
-            run((0, &mut work.workers[0]));
+        let run =
+            |(sums, segment): (&mut WorkerSums, &Segment)| run_worker_dispatch(sums, segment, domain, p, vel, settings);
+        if segments.len() == 1 {
+            run((&mut work.workers[0], &segments[0]));
         } else {
-            work.workers.par_iter_mut().enumerate().for_each(run);
+            work.workers.par_iter_mut().zip(segments.par_iter()).for_each(run);
         }
     }
     let workers = &work.workers;
     let sum = |k: usize, pick: fn(&WorkerSums) -> &Vec<i64>| -> f64 {
-        workers.iter().map(|w| pick(w)[k]).sum::<i64>() as f64 / FIXED_SCALE
+        workers.iter().map(|w| w.at(k, pick)).sum::<i64>() as f64 / FIXED_SCALE
     };
     for k in 0..n {
         p.fx[k] = sum(k, |w| &w.fx);

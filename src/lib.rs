@@ -17,6 +17,7 @@ pub mod fragments;
 pub mod integrate;
 pub mod interactions;
 pub mod morphology;
+pub mod neighbours;
 pub mod observables;
 pub mod output;
 pub mod paper;

@@ -48,6 +48,50 @@ pub fn pair_words(seed: u64, stream: Stream, step: u64, id_a: u32, id_b: u32) ->
     rand_philox::philox4x32_10(ctr, key(seed))
 }
 
+/// Pairs whose noise words [`pair_words_lanes`] evaluates together.
+pub const LANES: usize = 8;
+
+/// Philox4x32 round multipliers and key increments (Salmon et al. 2011; Random123).
+const PHILOX_M: [u32; 2] = [0xD251_1F53, 0xCD9E_8D57];
+const PHILOX_W: [u32; 2] = [0x9E37_79B9, 0xBB67_AE85];
+
+/// Words 0 and 1 of [`pair_words`] for `LANES` pairs at once, the pair of lane l being
+/// {`lo[l]`, `hi[l]`} with `lo[l] < hi[l]`: the same Philox4x32-10 block function, written over
+/// arrays of lanes so that the compiler evaluates the lanes in SIMD registers. `rand_philox`
+/// offers only the one-block function for arbitrary counters; the tests check this against it
+/// bit for bit.
+#[inline(always)]
+pub fn pair_words_lanes(
+    seed: u64,
+    stream: Stream,
+    step: u64,
+    lo: &[u32; LANES],
+    hi: &[u32; LANES],
+) -> [[u32; LANES]; 2] {
+    let mut key = key(seed);
+    let mut c0 = *lo;
+    let mut c1 = *hi;
+    let mut c2 = [step as u32; LANES];
+    let mut c3 = [((stream as u32) << 24) | ((step >> 32) as u32 & 0x00ff_ffff); LANES];
+    for round in 0..10 {
+        if round > 0 {
+            key[0] = key[0].wrapping_add(PHILOX_W[0]);
+            key[1] = key[1].wrapping_add(PHILOX_W[1]);
+        }
+        let mut n = [[0u32; LANES]; 4];
+        for l in 0..LANES {
+            let p0 = u64::from(c0[l]) * u64::from(PHILOX_M[0]);
+            let p1 = u64::from(c2[l]) * u64::from(PHILOX_M[1]);
+            n[0][l] = (p1 >> 32) as u32 ^ c1[l] ^ key[0];
+            n[1][l] = c2[l].wrapping_mul(PHILOX_M[1]);
+            n[2][l] = (p0 >> 32) as u32 ^ c3[l] ^ key[1];
+            n[3][l] = c0[l].wrapping_mul(PHILOX_M[0]);
+        }
+        [c0, c1, c2, c3] = n;
+    }
+    [c0, c1]
+}
+
 /// A zero-mean, unit-variance random number from one 32-bit word: uniform on
 /// [-sqrt(3), sqrt(3)].
 ///
@@ -71,6 +115,7 @@ pub fn setup_rng(seed: u64, stream: Stream) -> ChaCha8Rng {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::RngExt;
 
     #[test]
     fn pair_words_are_symmetric_in_ids() {
@@ -85,6 +130,24 @@ mod tests {
         assert_ne!(base, pair_words(7, Stream::PairNoise, 13, 3, 9));
         assert_ne!(base, pair_words(7, Stream::PairNoise, 12, 4, 9));
         assert_ne!(base, pair_words(7, Stream::PairNoise, 12, 3, 10));
+    }
+
+    /// The lane-batched block function gives the bits of the one-block reference of `rand_philox`,
+    /// over ids, steps (including the high step bits) and seeds.
+    #[test]
+    fn lanes_match_the_reference_block_function() {
+        let mut rng = setup_rng(11, Stream::InitPositions);
+        for _ in 0..500 {
+            let seed: u64 = rng.random();
+            let step: u64 = rng.random::<u64>() >> rng.random_range(0..40);
+            let lo: [u32; LANES] = std::array::from_fn(|_| rng.random::<u32>() >> 1);
+            let hi: [u32; LANES] = std::array::from_fn(|l| lo[l] + 1 + (rng.random::<u32>() >> 2));
+            let words = pair_words_lanes(seed, Stream::PairNoise, step, &lo, &hi);
+            for l in 0..LANES {
+                let reference = pair_words(seed, Stream::PairNoise, step, lo[l], hi[l]);
+                assert_eq!([words[0][l], words[1][l]], [reference[0], reference[1]]);
+            }
+        }
     }
 
     /// Mean 0 and variance 1 within 5 standard errors over 10^6 pairs; the standard error of the

@@ -34,6 +34,8 @@ pub struct RunSummary {
     pub output_steps: Vec<u64>,
     /// Wall-clock time [s].
     pub wall_seconds: f64,
+    /// Steps taken in this run, and rebuilds of the Verlet pair list among them.
+    pub steps_and_rebuilds: (u64, u64),
 }
 
 /// Steps at which outputs are written: every `output.interval` from the start, and the panel
@@ -118,6 +120,7 @@ fn drive(
     };
     let plain = progress == Progress::Auto && bar.is_none();
     let resumed_at = sim.step;
+    let (first_step, first_generation) = (sim.step, sim.pair_list().generation());
     let mut next = steps.iter().copied().filter(move |&s| s > resumed_at).peekable();
     let mut last_report = sim.step * 10 / total.max(1);
     while sim.step < total {
@@ -186,6 +189,7 @@ fn drive(
         observables,
         output_steps: steps,
         wall_seconds: start.elapsed().as_secs_f64(),
+        steps_and_rebuilds: (sim.step - first_step, sim.pair_list().generation() - first_generation),
     })
 }
 

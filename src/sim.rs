@@ -1,11 +1,12 @@
 //! The simulation: state, set-up and the order of operations in one time step.
 
 use crate::biomass;
-use crate::cells::{CellList, Domain, brute_force_pairs, cell_list_pairs};
+use crate::cells::{CellList, Domain, brute_force_pairs};
 use crate::config::{BoxKind, Config, ConfigError, InitialFlow};
 use crate::forces::{Mobility, PairTable};
 use crate::integrate;
 use crate::interactions::{PassSettings, Workspace, brute_force_forces, pair_pass};
+use crate::neighbours::{PairList, listed_pairs_within_cutoff};
 use crate::rng::{Stream, setup_rng};
 use crate::state::{ParticleKind, Particles, PermuteScratch};
 use crate::substrate::{ExchangeParams, monod_uptake};
@@ -30,6 +31,7 @@ pub struct Budget {
 }
 
 /// A running simulation.
+#[derive(Clone)]
 pub struct Simulation {
     /// The resolved configuration.
     pub config: Config,
@@ -47,6 +49,7 @@ pub struct Simulation {
     /// drives only the fluid), set by the elasticity validation to shear a bonded slab.
     pub biofilm_force: f64,
     cells: CellList,
+    pairs: PairList,
     table: PairTable,
     mobility: Mobility,
     walls: Option<Walls>,
@@ -128,6 +131,7 @@ impl Simulation {
             inoculated: false,
             biofilm_force: 0.0,
             cells: CellList::new(&domain),
+            pairs: PairList::new(&domain, config.run.neighbour_skin),
             table: PairTable::new(&config.dpd, &config.biofilm, mobility),
             mobility,
             walls: channel.then_some(Walls { width: config.geometry.width, rule: config.geometry.wall_rule }),
@@ -198,6 +202,11 @@ impl Simulation {
         self.mobility
     }
 
+    /// The Verlet pair list of the pair pass.
+    pub fn pair_list(&self) -> &PairList {
+        &self.pairs
+    }
+
     /// The cell list of the current positions.
     pub fn cells(&self) -> &CellList {
         &self.cells
@@ -210,13 +219,16 @@ impl Simulation {
         self.compute_forces();
     }
 
-    /// Builds the cell list and evaluates the pair pass and body force at the current positions
-    /// with the predicted velocities; the noise is that of step `self.step`.
+    /// Builds the cell list (used by spreading and the morphology), brings the Verlet pair list up
+    /// to date, and evaluates the pair pass and body force at the current positions with the
+    /// predicted velocities; the noise is that of step `self.step`.
     fn compute_forces(&mut self) {
-        self.cells.build(&self.particles.x, &self.particles.y);
+        let p = &self.particles;
+        self.cells.build(&p.x, &p.y);
+        self.pairs.update(&p.x, &p.y, &p.id, &p.kind, &self.domain);
         let settings = settings_for(&self.table, &self.config, self.noise_stream, self.step, self.exchange);
         let vel = (&self.pred_vx[..], &self.pred_vy[..]);
-        pair_pass(&self.cells, &self.domain, &mut self.particles, vel, &settings, &mut self.rate, &mut self.work);
+        pair_pass(&self.pairs, &self.domain, &mut self.particles, vel, &settings, &mut self.rate, &mut self.work);
         let g = self.config.dpd.body_force;
         let g_biofilm = self.biofilm_force;
         if g != 0.0 || g_biofilm != 0.0 {
@@ -231,21 +243,24 @@ impl Simulation {
         }
     }
 
-    /// Largest difference [energy / r_c] between the pair forces of the cell-list pass and of the
-    /// brute-force all-pairs reference at the current state, and the number of pairs found by one
-    /// and not the other.
+    /// Largest difference [energy / r_c] between the pair forces of the pair-list pass (with the
+    /// simulation's list as it stands, built up to `skin` / 2 of motion ago) and of the
+    /// brute-force all-pairs reference at the current state, and the number of pairs within r_c
+    /// (other than wall-wall pairs, which the list leaves out) found by one and not the other.
     pub fn reference_check(&self) -> (f64, usize) {
         let settings = settings_for(&self.table, &self.config, self.noise_stream, self.step, self.exchange);
         let mut p = self.particles.clone();
-        let mut cells = CellList::new(&self.domain);
-        cells.build(&p.x, &p.y);
         let mut rate = vec![0.0; p.len()];
         let vel = (&self.pred_vx[..], &self.pred_vy[..]);
-        pair_pass(&cells, &self.domain, &mut p, vel, &settings, &mut rate, &mut Workspace::default());
+        pair_pass(&self.pairs, &self.domain, &mut p, vel, &settings, &mut rate, &mut Workspace::default());
         let (bx, by) = brute_force_forces(&self.domain, &p, vel, &settings);
         let max_diff = (0..p.len()).map(|k| (p.fx[k] - bx[k]).abs().max((p.fy[k] - by[k]).abs())).fold(0.0, f64::max);
-        let listed = cell_list_pairs(&cells, &p.x, &p.y, &p.id, &self.domain);
-        let brute = brute_force_pairs(&p.x, &p.y, &p.id, &self.domain);
+        let listed = listed_pairs_within_cutoff(&self.pairs, &p.x, &p.y, &p.id, &self.domain);
+        // The list leaves out wall-wall pairs (no force, no substrate).
+        let slot = p.slots_by_id();
+        let wall = |id: u32| p.kind[slot[id as usize]] == ParticleKind::Wall;
+        let mut brute = brute_force_pairs(&p.x, &p.y, &p.id, &self.domain);
+        brute.retain(|&(a, b)| !(wall(a) && wall(b)));
         let missing = listed.iter().filter(|q| brute.binary_search(q).is_err()).count()
             + brute.iter().filter(|q| listed.binary_search(q).is_err()).count();
         (max_diff, missing)
@@ -342,8 +357,10 @@ impl Simulation {
         self.transport_and_react(self.config.dpd.dt);
     }
 
-    /// Substrate update (Eq. 19) and biomass update with spreading (Eq. 20) over one step.
-    fn transport_and_react(&mut self, dt: f64) {
+    /// Substrate update (Eq. 19: the exchange rates of the last pair pass, then the Monod sink)
+    /// and biomass update with spreading (Eq. 20) over one step of `dt` [time]: the biology phase
+    /// of a step, public for the benchmarks.
+    pub fn transport_and_react(&mut self, dt: f64) {
         let b = &self.config.biofilm;
         let (k2, k3, k4) = (b.k2, b.k3, b.k4);
         let p = &mut self.particles;
@@ -412,6 +429,7 @@ impl Simulation {
     /// list; used by `resort` and by the tests of storage-order independence.
     pub fn permute_storage(&mut self, order: &[u32]) {
         self.particles.permute(order, &mut self.sort_scratch);
+        self.pairs.invalidate();
         let tmp = &mut self.sort_scratch.values;
         for v in [&mut self.pred_vx, &mut self.pred_vy, &mut self.rate] {
             tmp.clear();

@@ -249,12 +249,20 @@ fn determinism(size: &toml::Table) -> Result<Vec<Measurement>, String> {
     let soft_reference = trajectory(&deformable, 1, false)?;
     deformable.run.resort_interval = 7;
     let soft_other = trajectory(&deformable, 2, true)?;
+    // The Verlet list: rebuilt every step (skin 0) and rarely (skin 1) against the default.
+    let mut no_skin = c.clone();
+    no_skin.run.neighbour_skin = 0.0;
+    let mut wide_skin = c.clone();
+    wide_skin.run.neighbour_skin = 1.0;
+    let skin_differ =
+        differ(&reference, &trajectory(&no_skin, 1, false)?) + differ(&reference, &trajectory(&wide_skin, 2, false)?);
     Ok(vec![
         measured("repeat", differ(&reference, &repeat), 0.0),
         measured("threads", differ(&reference, &threads), 0.0),
         measured("storage", differ(&reference, &storage), 0.0),
         measured("other_seed", same_positions as f64, 0.0),
         measured("deformable", differ(&soft_reference, &soft_other), 0.0),
+        measured("skin", skin_differ, 0.0),
     ])
 }
 

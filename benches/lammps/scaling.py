@@ -1,0 +1,70 @@
+#!/usr/bin/env python3
+"""Step cost of biofilm-dpd against system size and thread count.
+
+Runs the `poiseuille` channel (pure DPD, walls, body force) at sizes from the paper channel
+(50 x 20, 4,400 particles) to 1250 x 198 (1,000,000 particles), with 1 and 2 threads, and prints
+nanoseconds per particle-step (medians of R repetitions), the cost relative to the smallest
+channel, and the speed-up of 2 threads over 1. Standard library only; uses the timing of
+compare.py (two runs that differ only in length, so start-up cancels).
+
+  python3 benches/lammps/scaling.py [--reps 3] [--threads 1,2] [--sizes 50x20,1250x198]
+
+The wall layers are relaxed for 0.2 instead of 2 time units (`geometry.wall_relaxation`), which
+shortens the set-up of the large boxes and does not change the cost of a step.
+"""
+
+import argparse
+import statistics
+import tempfile
+from pathlib import Path
+
+from compare import find_ours, run_ours
+
+SIZES = ["50x20", "250x40", "500x98", "1250x198"]
+# Particle-steps per timed run: enough for a few seconds at ~200 ns per particle-step.
+WORK = 2.0e7
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--reps", type=int, default=3, help="repetitions per row (default 3)")
+    ap.add_argument("--threads", default="1,2", help="thread counts (default 1,2)")
+    ap.add_argument("--sizes", default=",".join(SIZES), help="channels LxW (default: all)")
+    ap.add_argument("--build", action="store_true", help="run cargo build --release first")
+    ap.add_argument("--seed", type=int, default=4928)
+    args = ap.parse_args()
+    binary = find_ours(args.build)
+    threads = [int(t) for t in args.threads.split(",")]
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        for size in args.sizes.split(","):
+            length, width = (float(v) for v in size.split("x"))
+            particles = round(4 * length * (width + 2))
+            steps = max(20, round(WORK / particles))
+            short = max(5, steps // 5)
+            run_args = ["poiseuille",
+                        "--set", f"geometry.length={length:g}",
+                        "--set", f"geometry.width={width:g}",
+                        "--set", "geometry.wall_relaxation=0.2"]
+            for t in threads:
+                costs = []
+                for rep in range(args.reps):
+                    secs, n, _ = run_ours(binary, run_args, t, steps, short, args.seed, work)
+                    costs.append(secs / n / particles * 1e9)
+                    print(f"rep {rep + 1} {size:>9} {particles:>9} particles {t} thr "
+                          f"{costs[-1]:7.1f} ns/particle-step", flush=True)
+                rows.append((size, particles, t, statistics.median(costs), min(costs), max(costs)))
+    base = {t: next(r[3] for r in rows if r[2] == t) for t in threads}
+    print()
+    print("| channel | particles | threads | ns / particle-step | vs smallest | 2 thr speed-up | spread |")
+    print("|---|---|---|---|---|---|---|")
+    for size, particles, t, cost, lo, hi in rows:
+        one = next((r[3] for r in rows if r[0] == size and r[2] == 1), None)
+        speedup = f"{one / cost:.2f}" if one and t != 1 else ""
+        print(f"| {size} | {particles:,} | {t} | {cost:.1f} | {cost / base[t]:.2f} | {speedup} | "
+              f"{lo:.1f}-{hi:.1f} |")
+
+
+if __name__ == "__main__":
+    main()
