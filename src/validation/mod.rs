@@ -3,8 +3,8 @@
 //! the Rust here runs the simulation the spec describes and compares.
 //!
 //! A check with an `expected` value and a `tolerance` passes when |measured - expected| <=
-//! tolerance; a check with `at_most` (a bound) passes when measured <= at_most, and is reported
-//! with expected = the bound and tolerance = 0. A check without them is reported (`info`) and never judged: the quantity is shown
+//! tolerance; a check with `at_most` (a bound) passes when measured <= at_most, one with `at_least`
+//! when measured >= at_least, and both are reported with expected = the bound and tolerance = 0. A check without them is reported (`info`) and never judged: the quantity is shown
 //! beside the values it is compared with in its `quantity` text.
 
 mod cases;
@@ -51,6 +51,8 @@ pub struct CheckSpec {
     pub tolerance: Option<f64>,
     /// An upper bound instead of an expected value: passes when measured <= at_most.
     pub at_most: Option<f64>,
+    /// A lower bound instead of an expected value: passes when measured >= at_least.
+    pub at_least: Option<f64>,
     /// Why the tolerance is what it is.
     #[serde(default)]
     pub reason: String,
@@ -189,9 +191,10 @@ pub fn run_cases(cases: &[String], quick: bool) -> Result<Report, String> {
                 .iter()
                 .find(|m| m.id == check.id)
                 .ok_or_else(|| format!("case {name} did not measure {}", check.id))?;
-            let passed = match (check.expected, check.tolerance, check.at_most) {
-                (Some(e), Some(t), _) => (m.value - e).abs() <= t,
-                (_, _, Some(bound)) => m.value <= bound,
+            let passed = match (check.expected, check.tolerance, check.at_most, check.at_least) {
+                (Some(e), Some(t), _, _) => (m.value - e).abs() <= t,
+                (_, _, Some(bound), _) => m.value <= bound,
+                (_, _, _, Some(bound)) => m.value >= bound,
                 _ => true,
             };
             report.rows.push(Row {
@@ -199,8 +202,8 @@ pub fn run_cases(cases: &[String], quick: bool) -> Result<Report, String> {
                 quantity: check.quantity.clone(),
                 measured: m.value,
                 error: m.error,
-                expected: check.expected.or(check.at_most),
-                tolerance: check.tolerance.or(check.at_most.map(|_| 0.0)),
+                expected: check.expected.or(check.at_most).or(check.at_least),
+                tolerance: check.tolerance.or(check.at_most.or(check.at_least).map(|_| 0.0)),
                 passed,
                 source: check.source.clone(),
             });
@@ -248,6 +251,8 @@ mod tests {
             assert_eq!(ids.len(), s.check.len(), "{name}: duplicate check ids");
             for c in &s.check {
                 assert_eq!(c.expected.is_some(), c.tolerance.is_some(), "{name}/{}: expected without tolerance", c.id);
+                let judged = [c.expected.is_some(), c.at_most.is_some(), c.at_least.is_some()];
+                assert!(judged.iter().filter(|&&j| j).count() <= 1, "{name}/{}: more than one criterion", c.id);
             }
         }
     }
