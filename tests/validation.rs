@@ -56,8 +56,15 @@ fn budgets() {
 }
 
 #[test]
+fn detachment() {
+    check("detachment");
+}
+
+#[test]
 fn elasticity_runs() {
-    // Reported-only rows for now (issue 5 is open): the case must run and measure every row.
+    // At quick size (10 x 8 slab, 3 seeds) the elastic jump is not resolved (the `resolved_*`
+    // checks fail: standard error ~ the jump), so its judged checks are a full-size result only;
+    // here the case must run and measure every row.
     let report = run_cases(&["elasticity".to_string()], true).expect("case runs");
     println!("{}", report.table());
     assert!(report.rows.iter().all(|r| r.measured.is_finite()));

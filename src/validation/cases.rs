@@ -21,6 +21,7 @@ pub fn run(name: &str, size: &toml::Table) -> Result<Vec<Measurement>, String> {
         "penetration" => penetration(size),
         "budgets" => budgets(size),
         "elasticity" => elasticity(size),
+        "detachment" => detachment(size),
         "trends" => trends(size),
         "continuum" => super::continuum_cases::continuum(size),
         "crossval" => super::continuum_cases::crossval(size),
@@ -669,78 +670,216 @@ fn budgets(size: &toml::Table) -> Result<Vec<Measurement>, String> {
     ])
 }
 
-/// Mean x-displacement (minimum image) from `reference` per unit slab across the channel.
-fn displacement_profile(sim: &Simulation, reference: &[(f64, f64)], width: f64) -> Vec<(f64, f64)> {
-    let slabs = width.round() as usize;
-    let mut sum = vec![(0.0, 0usize); slabs];
-    let p = &sim.particles;
-    for k in 0..p.len() {
-        if p.kind[k] != crate::state::ParticleKind::Biofilm {
-            continue;
-        }
-        let (x0, y0) = reference[p.id[k] as usize];
-        let slab = ((y0 / width * slabs as f64) as usize).min(slabs - 1);
-        sum[slab].0 += sim.domain.image_x(p.x[k] - x0);
-        sum[slab].1 += 1;
+/// Time between samples of the slab displacement in the elasticity case [time].
+const SHEAR_SAMPLE: f64 = 0.5;
+
+/// One shear cycle of a bonded slab filling the channel (see `validation/elasticity.toml`): the
+/// mean x-displacement [r_c] of all biofilm particles from their positions after `relax`, sampled
+/// every [`SHEAR_SAMPLE`] over `pre` (no load), `load` (force `force` [energy / r_c] along x on
+/// every biofilm particle) and `release` (no load); and the biofilm number density [1 / r_c^2].
+fn shear_cycle(size: &toml::Table, s_bb: f64, force: f64, seed: u64) -> Result<(Vec<f64>, f64), String> {
+    use crate::state::ParticleKind;
+    let mut c = preset("poiseuille").expect("preset exists");
+    c.seed = seed;
+    c.geometry.length = param(size, "length")?;
+    c.geometry.width = param(size, "width")?;
+    c.dpd.body_force = 0.0;
+    c.biofilm.deformable = true;
+    c.biofilm.s_bb = s_bb;
+    c.biofilm.s_bw = s_bb;
+    let mut sim = new_sim(&c)?;
+    sim.place_biofilm(|_, _| true, 0.5);
+    advance_for(&mut sim, param(size, "relax")?);
+    // Unwrapped displacements: summed minimum-image increments between samples (a flowing slab
+    // moves farther than half the length).
+    let n = sim.particles.len();
+    let (mut last, mut moved) = (vec![0.0; n], vec![0.0; n]);
+    for k in 0..n {
+        last[sim.particles.id[k] as usize] = sim.particles.x[k];
     }
-    sum.iter()
-        .enumerate()
-        .map(|(k, (u, n))| ((k as f64 + 0.5) * width / slabs as f64, u / (*n).max(1) as f64))
-        .collect()
+    let every = (SHEAR_SAMPLE / c.dpd.dt).round() as u64;
+    let mut mean_displacement = |sim: &Simulation| {
+        let p = &sim.particles;
+        let (mut sum, mut count) = (0.0, 0usize);
+        for k in 0..p.len() {
+            let id = p.id[k] as usize;
+            moved[id] += sim.domain.image_x(p.x[k] - last[id]);
+            last[id] = p.x[k];
+            if p.kind[k] == ParticleKind::Biofilm {
+                sum += moved[id];
+                count += 1;
+            }
+        }
+        sum / count as f64
+    };
+    let mut trace = series(&mut sim, param(size, "pre")?, every, &mut mean_displacement);
+    sim.biofilm_force = force;
+    trace.extend(series(&mut sim, param(size, "load")?, every, &mut mean_displacement));
+    sim.biofilm_force = 0.0;
+    trace.extend(series(&mut sim, param(size, "release")?, every, &mut mean_displacement));
+    let biofilm = sim.particles.kind.iter().filter(|&&k| k == ParticleKind::Biofilm).count() as f64;
+    Ok((trace, biofilm / (c.geometry.length * c.geometry.width)))
+}
+
+/// What one shear cycle shows, per seed [r_c, r_c / time]. Window means are over `window` just
+/// before a switch and over `window` after `settle` past it; the creep under load (slope of the line
+/// fitted to the loaded trace after `settle`) is taken out of the jumps, and is assumed to stop at
+/// release (a Maxwell material).
+struct ShearResponse {
+    /// Elastic jump at loading: after minus before the switch-on, less the creep since the switch.
+    jump: f64,
+    /// Elastic recoil at release: before (plus the creep to the switch) minus after the switch-off.
+    recoil: f64,
+    /// Creep rate under load.
+    creep: f64,
+    /// Mean over the last `window` of the release minus the mean before the switch-on.
+    residual: f64,
+    /// Displacement at the switch-off (window before it plus the creep to the switch) minus the mean
+    /// before the switch-on.
+    loaded: f64,
+}
+
+/// Reads a [`ShearResponse`] off a trace of [`shear_cycle`].
+fn shear_response(size: &toml::Table, trace: &[f64]) -> Result<ShearResponse, String> {
+    let samples = |key: &str| -> Result<usize, String> { Ok((param(size, key)? / SHEAR_SAMPLE).round() as usize) };
+    let (on, off) = (samples("pre")?, samples("pre")? + samples("load")?);
+    let (settle, window) = (samples("settle")?, samples("window")?);
+    let mean = |s: &[f64]| s.iter().sum::<f64>() / s.len() as f64;
+    // Least-squares slope through the loaded trace after `settle` [r_c per sample].
+    let (t, u): (Vec<f64>, Vec<f64>) = (on + settle..off).map(|k| (k as f64, trace[k])).unzip();
+    let (tm, um) = (mean(&t), mean(&u));
+    let b = t.iter().zip(&u).map(|(t, u)| (t - tm) * (u - um)).sum::<f64>()
+        / t.iter().map(|t| (t - tm).powi(2)).sum::<f64>();
+    // Sample k - 1 is the last one before a switch at sample k; window means sit (window + 1) / 2
+    // samples before it and settle + (window - 1) / 2 after the next one.
+    let (lag_before, lag_after) = ((window as f64 - 1.0) / 2.0, settle as f64 + (window as f64 + 1.0) / 2.0);
+    let before_on = mean(&trace[on - window..on]);
+    let after_on = mean(&trace[on + settle..on + settle + window]);
+    let before_off = mean(&trace[off - window..off]) + b * lag_before;
+    let after_off = mean(&trace[off + settle..off + settle + window]);
+    Ok(ShearResponse {
+        jump: after_on - before_on - b * lag_after,
+        recoil: before_off - after_off,
+        creep: b / SHEAR_SAMPLE,
+        residual: mean(&trace[trace.len() - window..]) - before_on,
+        loaded: before_off - before_on,
+    })
+}
+
+/// Shear cycles over `seeds` seeds at bond strength `s_bb` and force `force`; the per-seed responses and
+/// the biofilm density [1 / r_c^2].
+fn shear_seeds(size: &toml::Table, s_bb: f64, force: f64) -> Result<(Vec<ShearResponse>, f64), String> {
+    let mut out = Vec::new();
+    let mut rho = 0.0;
+    for seed in 1..=param(size, "seeds")? as u64 {
+        let (trace, density) = shear_cycle(size, s_bb, force, seed)?;
+        out.push(shear_response(size, &trace)?);
+        rho = density;
+    }
+    Ok((out, rho))
 }
 
 /// A bonded biofilm slab between the walls, sheared by a uniform force on its particles and then
-/// released: the effective shear modulus from the parabolic displacement profile, and the
-/// displacement left after release.
+/// released, over seeds: the elastic jump and recoil, the creep, the shear modulus and viscosity they
+/// give, linear response between two forces, and the displacement left after release.
 fn elasticity(size: &toml::Table) -> Result<Vec<Measurement>, String> {
+    let w = param(size, "width")?;
+    let stat = |r: &[ShearResponse], f: fn(&ShearResponse) -> f64| mean_and_error(&r.iter().map(f).collect::<Vec<_>>());
     let mut out = Vec::new();
-    for (label, s_bb) in [("default", crate::config::Biofilm::default().s_bb), ("stiff", param(size, "stiff_s_bb")?)] {
-        let mut c = preset("poiseuille").expect("preset exists");
-        c.geometry.length = param(size, "length")?;
-        c.geometry.width = param(size, "width")?;
-        c.dpd.body_force = 0.0;
-        c.biofilm.deformable = true;
-        c.biofilm.s_bb = s_bb;
-        c.biofilm.s_bw = s_bb;
-        let w = c.geometry.width;
-        let mut sim = new_sim(&c)?;
-        sim.place_biofilm(|_, _| true, 0.5);
-        advance_for(&mut sim, param(size, "relax")?);
-        let mut reference = vec![(0.0, 0.0); sim.particles.len()];
-        for k in 0..sim.particles.len() {
-            reference[sim.particles.id[k] as usize] = (sim.particles.x[k], sim.particles.y[k]);
-        }
-        let force = param(size, &format!("force_{label}"))?;
-        let hold = param(size, "hold")?;
-        let average = |sim: &mut Simulation| -> Vec<(f64, f64)> {
-            advance_for(sim, hold / 2.0);
-            let mut acc: Vec<(f64, f64)> =
-                displacement_profile(sim, &reference, w).iter().map(|p| (p.0, 0.0)).collect();
-            let samples = 20;
-            for _ in 0..samples {
-                advance_for(sim, hold / 2.0 / samples as f64);
-                for (a, p) in acc.iter_mut().zip(displacement_profile(sim, &reference, w)) {
-                    a.1 += p.1 / samples as f64;
-                }
-            }
-            acc
-        };
-        sim.biofilm_force = force;
-        let loaded = average(&mut sim);
-        sim.biofilm_force = 0.0;
-        let released = average(&mut sim);
-        let ys: Vec<f64> = loaded.iter().map(|p| p.0).collect();
-        let us: Vec<f64> = loaded.iter().map(|p| p.1).collect();
-        let [_, _, c2] = fit_parabola(&ys, &us);
-        let biofilm = sim.particles.kind.iter().filter(|&&k| k == crate::state::ParticleKind::Biofilm).count() as f64;
-        let rho = biofilm / (c.geometry.length * w);
-        let u_max = us.iter().map(|u| u.abs()).fold(0.0, f64::max);
-        let residual = released.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
-        out.push(measured(&format!("modulus_{label}"), -force * rho / (2.0 * c2), 0.0));
-        out.push(measured(&format!("displacement_{label}"), u_max, 0.0));
-        out.push(measured(&format!("recovery_{label}"), residual / u_max, 0.0));
+    // Clamped slab, no slip: u(y) = f rho y (W - y) / (2 G), whose mean is f rho W^2 / (12 G); the
+    // same profile of velocities for a viscous creep at viscosity eta.
+    let geometric = |force: f64, rho: f64| force * rho * w * w / 12.0;
+    let labels = ["stiff", "stiffer"];
+    for (label, (s_bb, force)) in
+        labels.iter().zip(param_list(size, "stiff_s_bb")?.into_iter().zip(param_list(size, "stiff_force")?))
+    {
+        let (small, rho) = shear_seeds(size, s_bb, force)?;
+        let (large, _) = shear_seeds(size, s_bb, 2.0 * force)?;
+        let (j1, e1) = stat(&small, |r| r.jump);
+        let (j2, e2) = stat(&large, |r| r.jump);
+        let ratio = j2 / (2.0 * j1);
+        let ratio_err = ratio * (e1 / j1).hypot(e2 / j2);
+        let (gap, gap_err) = stat(&large, |r| r.recoil - r.jump);
+        let (creep, creep_err) = stat(&large, |r| r.creep);
+        let (residual, residual_err) = stat(&large, |r| r.residual);
+        let (loaded, _) = stat(&large, |r| r.loaded);
+        let g = geometric(2.0 * force, rho);
+        out.extend([
+            measured(&format!("modulus_{label}"), g / j2, g / j2 * e2 / j2),
+            measured(&format!("jump_{label}"), j2, e2),
+            measured(&format!("resolved_{label}"), e2 / j2, 0.0),
+            measured(&format!("linear_{label}"), ((ratio - 1.0) / ratio_err).abs(), 0.0),
+            measured(&format!("linear_ratio_{label}"), ratio, ratio_err),
+            measured(&format!("recoil_{label}"), (gap / gap_err).abs(), 0.0),
+            measured(&format!("viscosity_{label}"), g / creep, g / creep * creep_err / creep),
+            measured(&format!("residual_{label}"), residual / loaded, residual_err / loaded),
+            measured(&format!("residual_z_{label}"), residual / residual_err, 0.0),
+        ]);
     }
+    let force = param(size, "force_default")?;
+    let (default, rho) = shear_seeds(size, crate::config::Biofilm::default().s_bb, force)?;
+    let (creep, creep_err) = stat(&default, |r| r.creep);
+    let (residual, residual_err) = stat(&default, |r| r.residual);
+    let (loaded, _) = stat(&default, |r| r.loaded);
+    let g = geometric(force, rho);
+    out.extend([
+        measured("viscosity_default", g / creep, g / creep * creep_err / creep),
+        measured("residual_default", residual / loaded, residual_err / loaded),
+    ]);
     Ok(out)
+}
+
+/// Detachment events of a `fig7` run (g = 0.005, deformable biofilm) with bond and adhesion
+/// strengths `s_bb`, `s_bw` [energy / r_c], recorded as the run driver does (fragments at every
+/// output interval, `FragmentTracker`): (all events, events of fragments of two or more particles).
+fn detachment_events(size: &toml::Table, s_bb: f64, s_bw: f64, seed: u64) -> Result<(usize, usize), String> {
+    use crate::fragments::{FragmentTracker, find_fragments};
+    let mut c = preset("fig7").expect("preset exists");
+    c.seed = seed;
+    c.geometry.length = param(size, "length")?;
+    c.run.equilibration = param(size, "equilibration")?;
+    c.run.duration = param(size, "duration")?;
+    c.output.panel_times.clear();
+    c.biofilm.s_bb = s_bb;
+    c.biofilm.s_bw = s_bw;
+    let mut sim = new_sim(&c)?;
+    let every = (c.output.interval / c.dpd.dt).round() as u64;
+    let total = ((c.run.equilibration + c.run.duration) / c.dpd.dt).round() as u64;
+    let mut tracker = FragmentTracker::default();
+    for _ in 0..total {
+        sim.advance();
+        sim.check_health()?;
+        if sim.step % every == 0 || sim.step == total {
+            let b = &c.biofilm;
+            let found = find_fragments(&sim.particles, sim.cells(), &sim.domain, b.r_0, b.r_0_bw);
+            tracker.record(sim.time(), &found, sim.particles.len());
+        }
+    }
+    let size_of = |e: &String| e.rsplit(',').next().and_then(|s| s.parse::<usize>().ok()).unwrap_or(0);
+    let events: Vec<&String> = tracker.events.iter().filter(|e| e.contains(",detachment,")).collect();
+    Ok((events.len(), events.iter().filter(|e| size_of(e) >= 2).count()))
+}
+
+/// The Fig. 7 run at the default bond strength (S_bb = 2 S_ff) and in a stiff limit (S_bb = S_bw
+/// = `stiff_s_bb`): detachment events summed over seeds.
+fn detachment(size: &toml::Table) -> Result<Vec<Measurement>, String> {
+    let default = crate::config::Biofilm::default();
+    let fig7 = preset("fig7").expect("preset exists");
+    let stiff = param(size, "stiff_s_bb")?;
+    let (mut soft_all, mut stiff_all, mut stiff_fragments) = (0, 0, 0);
+    for seed in 1..=param(size, "seeds_default")? as u64 {
+        soft_all += detachment_events(size, fig7.biofilm.s_bb, default.s_bw, seed)?.0;
+    }
+    for seed in 1..=param(size, "seeds_stiff")? as u64 {
+        let (all, fragments) = detachment_events(size, stiff, stiff, seed)?;
+        stiff_all += all;
+        stiff_fragments += fragments;
+    }
+    Ok(vec![
+        measured("default_events", soft_all as f64, 0.0),
+        measured("stiff_fragments", stiff_fragments as f64, 0.0),
+        measured("stiff_single", (stiff_all - stiff_fragments) as f64, 0.0),
+    ])
 }
 
 /// The paper's claims (a)-(e) over seeds (see `paper.rs`): for each claim, the number of claimed

@@ -32,6 +32,7 @@ pub const SPECS: &[(&str, &str)] = &[
     spec!("penetration"),
     spec!("budgets"),
     spec!("elasticity"),
+    spec!("detachment"),
     spec!("trends"),
     spec!("continuum"),
     spec!("crossval"),
