@@ -177,9 +177,15 @@ struct LaneTable {
     force: [bool; PAIRS_OF_KINDS],
     /// Whether the pair exchanges substrate (both carry it).
     exchange: [bool; PAIRS_OF_KINDS],
-    coefficients: [PairCoefficients; PAIRS_OF_KINDS],
+    /// Conservative strength S_ij [energy / r_c].
+    a: [f64; PAIRS_OF_KINDS],
+    /// gamma and sigma, the same for every pair of kinds (as `PairTable::new` builds them).
+    gamma: f64,
+    sigma: f64,
     /// The bond of Eq. (22); pairs without one get strength 0 and r_0 = 0, whose force is 0.
     bond: [Bond; PAIRS_OF_KINDS],
+    /// Whether any pair of kinds has a bond (only when the biofilm moves).
+    bonds: bool,
 }
 
 const PAIRS_OF_KINDS: usize = ParticleKind::COUNT * ParticleKind::COUNT;
@@ -189,23 +195,64 @@ impl LaneTable {
         use ParticleKind::*;
         let kinds = [Fluid, Biofilm, Wall];
         let none = Bond { strength: 0.0, r_e: 1.0, r_0: 0.0 };
+        let uniform = s.table.coefficients(Fluid, Fluid);
         let mut t = LaneTable {
             force: [false; PAIRS_OF_KINDS],
             exchange: [false; PAIRS_OF_KINDS],
-            coefficients: [PairCoefficients { a: 0.0, gamma: 0.0, sigma: 0.0 }; PAIRS_OF_KINDS],
+            a: [0.0; PAIRS_OF_KINDS],
+            gamma: uniform.gamma,
+            sigma: uniform.sigma,
             bond: [none; PAIRS_OF_KINDS],
+            bonds: false,
         };
         for p in kinds {
             for q in kinds {
                 let k = p as usize * ParticleKind::COUNT + q as usize;
+                let c = s.table.coefficients(p, q);
+                assert!(c.gamma == t.gamma && c.sigma == t.sigma, "the lane kernel needs one gamma and sigma");
                 t.force[k] = s.table.active(p, q);
                 t.exchange[k] = s.exchange.is_some() && carries_substrate(p) && carries_substrate(q);
-                t.coefficients[k] = *s.table.coefficients(p, q);
+                t.a[k] = c.a;
                 t.bond[k] = s.table.bond(p, q).copied().unwrap_or(none);
+                t.bonds |= s.table.bond(p, q).is_some();
             }
         }
         t
     }
+}
+
+/// The scalar DPD force (plus the bond of Eq. 22 when `BONDS`) times e_ij, per lane [energy / r_c];
+/// 0 in lanes without force. Without bonds nothing is added where the bonded version would add
+/// an exact 0, so both give the same bits.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn force_lanes<const BONDS: bool>(
+    r2: &[f64; LANES],
+    dx: &[f64; LANES],
+    dy: &[f64; LANES],
+    dv: (&[f64; LANES], &[f64; LANES]),
+    strength: &[f64; LANES],
+    bond: &[Bond; LANES],
+    force: &[bool; LANES],
+    words: &[u32; LANES],
+    t: &LaneTable,
+    inv_sqrt_dt: f64,
+) -> ([f64; LANES], [f64; LANES]) {
+    let (mut fx, mut fy) = ([0.0; LANES], [0.0; LANES]);
+    for l in 0..LANES {
+        let r = r2[l].sqrt();
+        let (ex, ey) = (dx[l] / r, dy[l] / r);
+        let e_dot_v = ex * dv.0[l] + ey * dv.1[l];
+        let c = PairCoefficients { a: strength[l], gamma: t.gamma, sigma: t.sigma };
+        let mut parts = dpd_pair(r, e_dot_v, &c, unit_variance(words[l]), inv_sqrt_dt);
+        if BONDS {
+            parts.conservative += bond_force(r, &bond[l]);
+        }
+        let f = parts.total();
+        fx[l] = if force[l] { f * ex } else { 0.0 };
+        fy[l] = if force[l] { f * ey } else { 0.0 };
+    }
+    (fx, fy)
 }
 
 /// Evaluates both kernels for the `m` <= `LANES` pairs of `batch` from `first` and adds the
@@ -231,7 +278,7 @@ fn visit_lanes(
     let (mut c_a, mut c_b) = ([0.0; LANES], [0.0; LANES]);
     let mut force = [false; LANES];
     let mut exchange = [false; LANES];
-    let mut coefficients = [PairCoefficients { a: 0.0, gamma: 0.0, sigma: 0.0 }; LANES];
+    let mut strength = [0.0; LANES];
     let mut bond = [Bond { strength: 0.0, r_e: 1.0, r_0: 0.0 }; LANES];
     for l in 0..m {
         let (a, b) = (a[l] as usize, b[l] as usize);
@@ -244,22 +291,19 @@ fn visit_lanes(
             c_a[l] = p.c_s[a];
             c_b[l] = p.c_s[b];
         }
-        coefficients[l] = t.coefficients[k];
-        bond[l] = t.bond[k];
+        strength[l] = t.a[k];
+        if t.bonds {
+            bond[l] = t.bond[k];
+        }
     }
     let words = pair_words_lanes(s.seed, s.stream, s.step, lanes(&batch.lo, first), lanes(&batch.hi, first));
-    let (mut fx, mut fy, mut rate) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
-    for l in 0..LANES {
-        let r = r2[l].sqrt();
-        let (ex, ey) = (dx[l] / r, dy[l] / r);
-        let e_dot_v = ex * dvx[l] + ey * dvy[l];
-        let mut parts = dpd_pair(r, e_dot_v, &coefficients[l], unit_variance(words[WORD_FORCE][l]), s.inv_sqrt_dt);
-        // A pair without a bond adds an exact 0 (its r_0 is 0).
-        parts.conservative += bond_force(r, &bond[l]);
-        let f = parts.total();
-        fx[l] = if force[l] { f * ex } else { 0.0 };
-        fy[l] = if force[l] { f * ey } else { 0.0 };
-    }
+    let noise = &words[WORD_FORCE];
+    let (fx, fy) = if t.bonds {
+        force_lanes::<true>(r2, dx, dy, (&dvx, &dvy), &strength, &bond, &force, noise, t, s.inv_sqrt_dt)
+    } else {
+        force_lanes::<false>(r2, dx, dy, (&dvx, &dvy), &strength, &bond, &force, noise, t, s.inv_sqrt_dt)
+    };
+    let mut rate = [0.0; LANES];
     if let Some(e) = &s.exchange {
         let mut exchange_lanes = |e: &ExchangeParams| {
             for l in 0..LANES {

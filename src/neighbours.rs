@@ -214,7 +214,7 @@ impl PairList {
     /// parallel, one per rayon thread. Wall-wall pairs are left out: walls carry neither force
     /// nor substrate.
     pub fn update(&mut self, x: &[f64], y: &[f64], id: &[u32], kind: &[ParticleKind], domain: &Domain) -> bool {
-        if self.valid && x.len() == self.x_ref.len() && !self.moved_half_skin(x, y, domain) {
+        if !self.stale(x, y, domain) {
             return false;
         }
         self.cells.build(x, y);
@@ -249,6 +249,11 @@ impl PairList {
         self.valid = true;
         self.generation += 1;
         true
+    }
+
+    /// Whether the next `update` at positions (`x`, `y`) will rebuild the list.
+    pub fn stale(&self, x: &[f64], y: &[f64], domain: &Domain) -> bool {
+        !self.valid || x.len() != self.x_ref.len() || self.moved_half_skin(x, y, domain)
     }
 
     /// Whether the displacements since the build could have brought a pair not in the list

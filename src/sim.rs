@@ -30,6 +30,12 @@ pub struct Budget {
     pub biomass_grown: f64,
 }
 
+/// Particles from which storage is re-sorted at every pair-list rebuild (besides every
+/// `run.resort_interval` steps). Below it the hot state (~100 bytes per particle) fits in the L2
+/// cache and the permutation costs more than it saves (measured: 3% slower at 4,400 particles;
+/// at 10^6 particles the step is 2.3x faster with it).
+const RESORT_AT_REBUILD: usize = 16_384;
+
 /// A running simulation.
 #[derive(Clone)]
 pub struct Simulation {
@@ -219,10 +225,17 @@ impl Simulation {
         self.compute_forces();
     }
 
-    /// Builds the cell list (used by spreading and the morphology), brings the Verlet pair list up
-    /// to date, and evaluates the pair pass and body force at the current positions with the
+    /// Re-sorts storage and rebuilds the Verlet pair list when it is stale, builds the cell list
+    /// (used by spreading and the morphology), and evaluates the pair pass and body force at the current positions with the
     /// predicted velocities; the noise is that of step `self.step`.
     fn compute_forces(&mut self) {
+        let n = self.particles.len();
+        if n >= RESORT_AT_REBUILD && self.pairs.stale(&self.particles.x, &self.particles.y, &self.domain) {
+            // In large systems storage is re-sorted by cell before every rebuild of the pair
+            // list, so that the build and the pair pass walk memory nearly in order (results do
+            // not depend on it).
+            self.resort();
+        }
         let p = &self.particles;
         self.cells.build(&p.x, &p.y);
         self.pairs.update(&p.x, &p.y, &p.id, &p.kind, &self.domain);
