@@ -49,7 +49,7 @@ pub fn pair_words(seed: u64, stream: Stream, step: u64, id_a: u32, id_b: u32) ->
 }
 
 /// Pairs whose noise words [`pair_words_lanes`] evaluates together.
-pub const LANES: usize = 8;
+pub const LANES: usize = 16;
 
 /// Philox4x32 round multipliers and key increments (Salmon et al. 2011; Random123).
 const PHILOX_M: [u32; 2] = [0xD251_1F53, 0xCD9E_8D57];
