@@ -143,7 +143,7 @@ fn drive(
                 let m = Morphology::measure(
                     obs.time,
                     &sim.particles,
-                    sim.cells(),
+                    &sim.cells(),
                     &sim.domain,
                     &fields.mean(),
                     fields.nx,
@@ -160,7 +160,7 @@ fn drive(
             write_lines(&out.join("observables.csv"), HEADER, &rows)?;
             if config.biofilm.deformable {
                 let b = &config.biofilm;
-                let found = find_fragments(&sim.particles, sim.cells(), &sim.domain, b.r_0, b.r_0_bw);
+                let found = find_fragments(&sim.particles, &sim.cells(), &sim.domain, b.r_0, b.r_0_bw);
                 fragments.record(obs.time, &found, sim.particles.len());
                 write_lines(&out.join("fragments.csv"), FRAGMENTS_HEADER, &fragments.rows)?;
                 write_lines(&out.join("events.csv"), EVENTS_HEADER, &fragments.events)?;

@@ -1,5 +1,7 @@
 //! The simulation: state, set-up and the order of operations in one time step.
 
+use std::borrow::Cow;
+
 use crate::biomass;
 use crate::cells::{CellList, Domain, brute_force_pairs};
 use crate::config::{BoxKind, Config, ConfigError, InitialFlow};
@@ -213,9 +215,16 @@ impl Simulation {
         &self.pairs
     }
 
-    /// The cell list of the current positions.
-    pub fn cells(&self) -> &CellList {
-        &self.cells
+    /// A cell list (width r_c) of the current positions: the one spreading uses once the biofilm
+    /// is inoculated, else built here (before inoculation no step needs one).
+    pub fn cells(&self) -> Cow<'_, CellList> {
+        if self.inoculated {
+            Cow::Borrowed(&self.cells)
+        } else {
+            let mut cells = CellList::new(&self.domain);
+            cells.build(&self.particles.x, &self.particles.y);
+            Cow::Owned(cells)
+        }
     }
 
     /// Forces at the start, with the current velocities standing in for the predicted ones.
@@ -226,7 +235,7 @@ impl Simulation {
     }
 
     /// Re-sorts storage and rebuilds the Verlet pair list when it is stale, builds the cell list
-    /// (used by spreading and the morphology), and evaluates the pair pass and body force at the current positions with the
+    /// once the biofilm is inoculated (spreading uses it every step), and evaluates the pair pass and body force at the current positions with the
     /// predicted velocities; the noise is that of step `self.step`.
     fn compute_forces(&mut self) {
         let n = self.particles.len();
@@ -237,7 +246,9 @@ impl Simulation {
             self.resort();
         }
         let p = &self.particles;
-        self.cells.build(&p.x, &p.y);
+        if self.inoculated {
+            self.cells.build(&p.x, &p.y);
+        }
         self.pairs.update(&p.x, &p.y, &p.id, &p.kind, &self.domain);
         let settings = settings_for(&self.table, &self.config, self.noise_stream, self.step, self.exchange);
         let vel = (&self.pred_vx[..], &self.pred_vy[..]);

@@ -77,7 +77,7 @@ fn figure_data(name: &str) -> String {
             fine.sample(&sim.particles);
         }
         if sim.step % 200 == 0 {
-            let m = Morphology::measure(sim.time(), &sim.particles, sim.cells(), &sim.domain, &fine.mean(), 12, 4.0);
+            let m = Morphology::measure(sim.time(), &sim.particles, &sim.cells(), &sim.domain, &fine.mean(), 12, 4.0);
             rows.push_str(&m.csv_row());
             rows.push('\n');
             fine.clear();

@@ -859,7 +859,7 @@ fn detachment_events(size: &toml::Table, s_bb: f64, s_bw: f64, seed: u64) -> Res
         sim.check_health()?;
         if sim.step % every == 0 || sim.step == total {
             let b = &c.biofilm;
-            let found = find_fragments(&sim.particles, sim.cells(), &sim.domain, b.r_0, b.r_0_bw);
+            let found = find_fragments(&sim.particles, &sim.cells(), &sim.domain, b.r_0, b.r_0_bw);
             tracker.record(sim.time(), &found, sim.particles.len());
         }
     }
