@@ -255,6 +255,25 @@ fn force_lanes<const BONDS: bool>(
     (fx, fy)
 }
 
+/// The substrate exchange rate of Eq. (19) into the smaller-id particle, per lane [1 / time]; 0 in
+/// lanes without exchange.
+#[inline(always)]
+fn exchange_lanes(
+    r2: &[f64; LANES],
+    c: (&[f64; LANES], &[f64; LANES]),
+    e: &ExchangeParams,
+    exchange: &[bool; LANES],
+    words: &[u32; LANES],
+    inv_sqrt_dt: f64,
+) -> [f64; LANES] {
+    let mut rate = [0.0; LANES];
+    for l in 0..LANES {
+        let q = exchange_pair(r2[l].sqrt(), c.0[l], c.1[l], e, unit_variance(words[l]), inv_sqrt_dt);
+        rate[l] = if exchange[l] { q } else { 0.0 };
+    }
+    rate
+}
+
 /// Evaluates both kernels for the `m` <= `LANES` pairs of `batch` from `first` and adds the
 /// results to `sums`: gathers the pairs' velocities, kinds and concentrations into lane arrays,
 /// draws their noise, evaluates the kernels lane by lane in straight-line arithmetic (which the
@@ -305,20 +324,21 @@ fn visit_lanes(
     };
     let mut rate = [0.0; LANES];
     if let Some(e) = &s.exchange {
-        let mut exchange_lanes = |e: &ExchangeParams| {
-            for l in 0..LANES {
-                let xi = unit_variance(words[WORD_SUBSTRATE][l]);
-                let q = exchange_pair(r2[l].sqrt(), c_a[l], c_b[l], e, xi, s.inv_sqrt_dt);
-                rate[l] = if exchange[l] { q } else { 0.0 };
-            }
-        };
+        let noise = &words[WORD_SUBSTRATE];
         // Two copies of the loop, so that the one without fluctuations (the default) is compiled
         // without their square root.
-        if e.noise_factor == 0.0 {
-            exchange_lanes(&ExchangeParams { noise_factor: 0.0, ..*e })
+        rate = if e.noise_factor == 0.0 {
+            exchange_lanes(
+                r2,
+                (&c_a, &c_b),
+                &ExchangeParams { noise_factor: 0.0, ..*e },
+                &exchange,
+                noise,
+                s.inv_sqrt_dt,
+            )
         } else {
-            exchange_lanes(e)
-        }
+            exchange_lanes(r2, (&c_a, &c_b), e, &exchange, noise, s.inv_sqrt_dt)
+        };
     }
     let (qx, qy) = (to_fixed_lanes(&fx), to_fixed_lanes(&fy));
     let qc = if s.exchange.is_some() { to_fixed_lanes(&rate) } else { [0; LANES] };
