@@ -82,13 +82,16 @@ fn systems() -> &'static Mutex<Vec<System>> {
 }
 
 /// Preset `name`, optionally with the channel length and width changed (and then a shorter
-/// relaxation of the wall layers, to keep the set-up short).
+/// relaxation of the wall layers, to keep the set-up short, and the body force scaled by
+/// (20 / width)^2 for the same flow speed).
 fn config(name: &str, size: Option<(f64, f64)>) -> Config {
     let mut c = preset(name).expect("preset exists");
     if let Some((length, width)) = size {
         c.geometry.length = length;
         c.geometry.width = width;
         c.geometry.wall_relaxation = 0.2;
+        // The same centre-line speed as the paper channel (u_max ~ g W^2).
+        c.dpd.body_force *= (20.0 / width) * (20.0 / width);
     }
     c
 }

@@ -358,17 +358,22 @@ fn visit_lanes(
     }
 }
 
+/// What one worker evaluates: a segment of the pair list over the particles.
+#[derive(Clone, Copy)]
+struct Job<'a> {
+    list: &'a Segment,
+    domain: &'a Domain,
+    p: &'a Particles,
+    /// Velocities for the dissipative force (the integrator's predicted ones) [r_c / time].
+    vel: (&'a [f64], &'a [f64]),
+    s: &'a PassSettings<'a>,
+}
+
 /// One worker's share of the pair pass: one segment of the list, block by block; the pairs of a
 /// block within r_c are gathered first, then evaluated `LANES` at a time.
 #[inline(always)]
-fn run_worker(
-    sums: &mut WorkerSums,
-    list: &Segment,
-    domain: &Domain,
-    p: &Particles,
-    vel: (&[f64], &[f64]),
-    s: &PassSettings,
-) {
+fn run_worker(sums: &mut WorkerSums, job: Job) {
+    let Job { list, domain, p, vel, s } = job;
     sums.window = list.window();
     sums.reset(s.exchange.is_some());
     let table = LaneTable::new(s);
@@ -417,33 +422,19 @@ fn run_worker(
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn run_worker_avx2(
-    sums: &mut WorkerSums,
-    list: &Segment,
-    domain: &Domain,
-    p: &Particles,
-    vel: (&[f64], &[f64]),
-    s: &PassSettings,
-) {
-    run_worker(sums, list, domain, p, vel, s)
+unsafe fn run_worker_avx2(sums: &mut WorkerSums, job: Job) {
+    run_worker(sums, job)
 }
 
 /// [`run_worker`] with the widest instruction set the CPU offers.
-fn run_worker_dispatch(
-    sums: &mut WorkerSums,
-    list: &Segment,
-    domain: &Domain,
-    p: &Particles,
-    vel: (&[f64], &[f64]),
-    s: &PassSettings,
-) {
+fn run_worker_dispatch(sums: &mut WorkerSums, job: Job) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: AVX2 support was just detected.
-        unsafe { run_worker_avx2(sums, list, domain, p, vel, s) };
+        unsafe { run_worker_avx2(sums, job) };
         return;
     }
-    run_worker(sums, list, domain, p, vel, s)
+    run_worker(sums, job)
 }
 
 /// Runs the pair pass over the pairs of `list` (which must be up to date for the current
@@ -466,8 +457,9 @@ pub fn pair_pass(
     work.workers.resize_with(segments.len(), WorkerSums::default);
     {
         let p: &Particles = p;
-        let run =
-            |(sums, segment): (&mut WorkerSums, &Segment)| run_worker_dispatch(sums, segment, domain, p, vel, settings);
+        let run = |(sums, list): (&mut WorkerSums, &Segment)| {
+            run_worker_dispatch(sums, Job { list, domain, p, vel, s: settings })
+        };
         if segments.len() == 1 {
             run((&mut work.workers[0], &segments[0]));
         } else {

@@ -10,7 +10,8 @@ compare.py (two runs that differ only in length, so start-up cancels).
   python3 benches/lammps/scaling.py [--reps 3] [--threads 1,2] [--sizes 50x20,1250x198]
 
 The wall layers are relaxed for 0.2 instead of 2 time units (`geometry.wall_relaxation`), which
-shortens the set-up of the large boxes and does not change the cost of a step.
+shortens the set-up of the large boxes and does not change the cost of a step; the body force is
+0.02 (20 / W)^2, so that every channel flows at the paper channel's speed.
 """
 
 import argparse
@@ -43,9 +44,12 @@ def main():
             particles = round(4 * length * (width + 2))
             steps = max(20, round(WORK / particles))
             short = max(5, steps // 5)
+            # The body force scales as 1/W^2 so that the centre-line speed stays that of the
+            # paper channel (g = 0.02 at W = 20, about 4 r_c / time).
             run_args = ["poiseuille",
                         "--set", f"geometry.length={length:g}",
                         "--set", f"geometry.width={width:g}",
+                        "--set", f"dpd.body_force={0.02 * (20.0 / width) ** 2:.6g}",
                         "--set", "geometry.wall_relaxation=0.2"]
             for t in threads:
                 costs = []
