@@ -170,7 +170,9 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
             let c = c.with_overrides(&set).map_err(|e| e.to_string())?;
             let stem = std::path::Path::new(&config).file_stem().and_then(|s| s.to_str()).unwrap_or("run").to_string();
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(stem));
-            let summary = run(&c, &out, Progress::Auto).map_err(|e| e.to_string())?;
+            // The run loop goes on a worker of the pool, so that each parallel phase of a step is
+            // shared between that worker and the others without a hand-off from the main thread.
+            let summary = rayon::scope(|_| run(&c, &out, Progress::Auto).map_err(|e| e.to_string()))?;
             if c.output.particles {
                 let panels = render_run(&out, &panel_steps(&c), 1200)?;
                 println!("rendered {} panels into {}", panels.len(), out.join("panels").display());
