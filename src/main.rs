@@ -150,7 +150,8 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
         Command::Run { config, resume: Some(dir), set, threads, .. } => {
             debug_assert!(config.is_none());
             set_threads(threads)?;
-            let summary = resume(&dir, &set, Progress::Auto).map_err(|e| e.to_string())?;
+            // On a pool worker, as for a fresh run (see below).
+            let summary = rayon::scope(|_| resume(&dir, &set, Progress::Auto).map_err(|e| e.to_string()))?;
             let text = std::fs::read_to_string(dir.join("config.toml")).map_err(|e| e.to_string())?;
             let c = Config::from_toml(&text, "config.toml").map_err(|e| e.to_string())?;
             if c.output.particles {
