@@ -214,9 +214,15 @@ impl PairList {
     /// parallel, one per rayon thread. Wall-wall pairs are left out: walls carry neither force
     /// nor substrate.
     pub fn update(&mut self, x: &[f64], y: &[f64], id: &[u32], kind: &[ParticleKind], domain: &Domain) -> bool {
-        if !self.stale(x, y, domain) {
-            return false;
+        let stale = self.stale(x, y, domain);
+        if stale {
+            self.rebuild(x, y, id, kind, domain);
         }
+        stale
+    }
+
+    /// Rebuilds the list at positions (`x`, `y`) unconditionally (see [`Self::update`]).
+    pub fn rebuild(&mut self, x: &[f64], y: &[f64], id: &[u32], kind: &[ParticleKind], domain: &Domain) {
         self.cells.build(x, y);
         // Positions, ids and wall flags in cell order, so that the candidate loops read
         // contiguous memory.
@@ -248,7 +254,6 @@ impl PairList {
         self.y_ref.extend_from_slice(y);
         self.valid = true;
         self.generation += 1;
-        true
     }
 
     /// Whether the next `update` at positions (`x`, `y`) will rebuild the list.

@@ -238,8 +238,9 @@ impl Simulation {
     /// once the biofilm is inoculated (spreading uses it every step), and evaluates the pair pass and body force at the current positions with the
     /// predicted velocities; the noise is that of step `self.step`.
     fn compute_forces(&mut self) {
-        let n = self.particles.len();
-        if n >= RESORT_AT_REBUILD && self.pairs.stale(&self.particles.x, &self.particles.y, &self.domain) {
+        // The displacement test runs once per step.
+        let stale = self.pairs.stale(&self.particles.x, &self.particles.y, &self.domain);
+        if stale && self.particles.len() >= RESORT_AT_REBUILD {
             // In large systems storage is re-sorted by cell before every rebuild of the pair
             // list, so that the build and the pair pass walk memory nearly in order (results do
             // not depend on it).
@@ -249,7 +250,9 @@ impl Simulation {
         if self.inoculated {
             self.cells.build(&p.x, &p.y);
         }
-        self.pairs.update(&p.x, &p.y, &p.id, &p.kind, &self.domain);
+        if stale {
+            self.pairs.rebuild(&p.x, &p.y, &p.id, &p.kind, &self.domain);
+        }
         let settings = settings_for(&self.table, &self.config, self.noise_stream, self.step, self.exchange);
         let vel = (&self.pred_vx[..], &self.pred_vy[..]);
         pair_pass(&self.pairs, &self.domain, &mut self.particles, vel, &settings, &mut self.rate, &mut self.work);
