@@ -37,13 +37,17 @@ impl Domain {
 
 #[inline]
 fn image(d: f64, l: f64) -> f64 {
-    if d > 0.5 * l {
-        d - l
-    } else if d < -0.5 * l {
-        d + l
-    } else {
-        d
-    }
+    min_image(d, l, 0.5 * l)
+}
+
+/// Minimum image of a separation `d` in a period `l` with `half` = l / 2 [r_c]: d - l where
+/// d > l / 2, d + l where d < -l / 2, else d. Written as two selects, so that it compiles without
+/// branches; every pair loop uses this arithmetic (and the SIMD loops its lane-wise copy,
+/// [`crate::simd::image_avx512`]).
+#[inline(always)]
+pub fn min_image(d: f64, l: f64, half: f64) -> f64 {
+    let r = if d > half { d - l } else { d };
+    if d < -half { d + l } else { r }
 }
 
 /// One pair within the cut-off, in canonical orientation (`id[a] < id[b]`).
@@ -196,26 +200,22 @@ impl CellList {
         (w * self.ny / workers)..((w + 1) * self.ny / workers)
     }
 
-    /// Visits the cell pairs of the half stencil whose home cell lies in rows `rows`: for each
-    /// home cell, `visit(home, None)` for the pairs inside it, then `visit(home, Some(other))` for
-    /// the right, upper-left, upper and upper-right neighbours (wrapping in the periodic
-    /// directions). Cells are given as ranges of [`Self::cell_order`]. Every unordered pair of
-    /// particles of the whole box within the cell width lies in exactly one visited cell pair.
-    /// The one stencil of the code: [`Self::for_each_pair_in_rows`] and the Verlet list build
-    /// both traverse it.
+    /// Visits the home cells in rows `rows` with their half-stencil neighbours: for each home
+    /// cell, `visit(home, others)` where `others` are the right, upper-left, upper and
+    /// upper-right neighbours (wrapping in the periodic directions; none above the top row of a
+    /// bounded box). Cells are given as ranges of [`Self::cell_order`]. Every unordered pair of
+    /// particles of the whole box within the cell width lies either inside one home cell or
+    /// between one home cell and one of its `others`, exactly once. The one stencil of the code:
+    /// [`Self::for_each_cell_pair_in_rows`] and the Verlet list build both traverse it.
     #[inline]
-    pub fn for_each_cell_pair_in_rows(
-        &self,
-        rows: Range<usize>,
-        mut visit: impl FnMut(Range<usize>, Option<Range<usize>>),
-    ) {
+    pub fn for_each_home_cell_in_rows(&self, rows: Range<usize>, mut visit: impl FnMut(Range<usize>, &[Range<usize>])) {
         let nx = self.nx as isize;
         const STENCIL: [(isize, isize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
         let range = |c: usize| self.start[c] as usize..self.start[c + 1] as usize;
+        let mut others: [Range<usize>; 4] = Default::default();
         for cy in rows {
             for cx in 0..self.nx {
-                let home = range(cy * self.nx + cx);
-                visit(home.clone(), None);
+                let mut count = 0;
                 for (ox, oy) in STENCIL {
                     let ny = cy as isize + oy;
                     let ny = if ny >= self.ny as isize {
@@ -227,10 +227,29 @@ impl CellList {
                         ny
                     };
                     let ncx = (cx as isize + ox).rem_euclid(nx);
-                    visit(home.clone(), Some(range(ny as usize * self.nx + ncx as usize)));
+                    others[count] = range(ny as usize * self.nx + ncx as usize);
+                    count += 1;
                 }
+                visit(range(cy * self.nx + cx), &others[..count]);
             }
         }
+    }
+
+    /// The half stencil of [`Self::for_each_home_cell_in_rows`] as cell pairs: for each home cell,
+    /// `visit(home, None)` for the pairs inside it, then `visit(home, Some(other))` for each of
+    /// its neighbours in the stencil's order.
+    #[inline]
+    pub fn for_each_cell_pair_in_rows(
+        &self,
+        rows: Range<usize>,
+        mut visit: impl FnMut(Range<usize>, Option<Range<usize>>),
+    ) {
+        self.for_each_home_cell_in_rows(rows, |home, others| {
+            visit(home.clone(), None);
+            for other in others {
+                visit(home.clone(), Some(other.clone()));
+            }
+        });
     }
 
     /// Visits every pair within the cut-off (r_c = 1 unless built `with_cutoff`) whose

@@ -12,7 +12,7 @@
 use crate::bonds::{Bond, bond_force};
 use std::ops::Range;
 
-use crate::cells::Domain;
+use crate::cells::{Domain, min_image};
 use crate::forces::{PairCoefficients, PairTable, dpd_pair};
 use crate::neighbours::{PairList, Segment};
 use crate::rng::{LANES, Stream, pair_words, pair_words_lanes, unit_variance};
@@ -70,9 +70,6 @@ struct Batch {
     /// Slots of the smaller-id and the larger-id particle.
     a: Vec<u32>,
     b: Vec<u32>,
-    /// Their ids.
-    lo: Vec<u32>,
-    hi: Vec<u32>,
     /// x_a - x_b and y_a - y_b, minimum image [r_c]; squared distance [r_c^2].
     dx: Vec<f64>,
     dy: Vec<f64>,
@@ -89,8 +86,6 @@ impl Default for Batch {
         Batch {
             a: vec![0; n],
             b: vec![0; n],
-            lo: vec![0; n],
-            hi: vec![1; n],
             dx: vec![0.0; n],
             dy: vec![0.0; n],
             r2: vec![0.25; n],
@@ -299,8 +294,12 @@ fn visit_lanes(
     let mut exchange = [false; LANES];
     let mut strength = [0.0; LANES];
     let mut bond = [Bond { strength: 0.0, r_e: 1.0, r_0: 0.0 }; LANES];
+    // Ids of the lanes' pairs (distinct placeholders in unused lanes, whose noise is discarded).
+    let (mut lo, mut hi) = ([0u32; LANES], [1u32; LANES]);
     for l in 0..m {
         let (a, b) = (a[l] as usize, b[l] as usize);
+        lo[l] = p.id[a];
+        hi[l] = p.id[b];
         let k = p.kind[a] as usize * ParticleKind::COUNT + p.kind[b] as usize;
         dvx[l] = vel.0[a] - vel.0[b];
         dvy[l] = vel.1[a] - vel.1[b];
@@ -315,7 +314,7 @@ fn visit_lanes(
             bond[l] = t.bond[k];
         }
     }
-    let words = pair_words_lanes(s.seed, s.stream, s.step, lanes(&batch.lo, first), lanes(&batch.hi, first));
+    let words = pair_words_lanes(s.seed, s.stream, s.step, &lo, &hi);
     let noise = &words[WORD_FORCE];
     let (fx, fy) = if t.bonds {
         force_lanes::<true>(r2, dx, dy, (&dvx, &dvy), &strength, &bond, &force, noise, t, s.inv_sqrt_dt)
@@ -358,6 +357,53 @@ fn visit_lanes(
     }
 }
 
+/// Writes the listed pairs `entries` (slots as [`Segment::entries`] gives them, at most
+/// [`BLOCK`]) that lie within r_c at positions (`x`, `y`) into `batch` and returns their count.
+/// Every entry is written and the count advanced only for pairs within r_c, so the loop has no
+/// data-dependent branch (about 60% of the entries are kept). The arithmetic is that of the
+/// cell-list traversal: difference, then minimum image. `PERIODIC_Y` must be
+/// `domain.periodic_y`.
+#[inline(always)]
+fn gather_within_cutoff<const PERIODIC_Y: bool>(
+    batch: &mut Batch,
+    entries: [&[u32]; 2],
+    x: &[f64],
+    y: &[f64],
+    domain: &Domain,
+) -> usize {
+    let [first, second] = entries;
+    let len = first.len();
+    assert!(len <= BLOCK && second.len() == len);
+    // Batch slices of exactly BLOCK entries: the index `n & (BLOCK - 1)` below equals `n` (n <= k
+    // < BLOCK, a power of two) and needs no bounds check.
+    const { assert!(BLOCK.is_power_of_two()) };
+    let mask = BLOCK - 1;
+    let (ba, bb) = (&mut batch.a[..BLOCK], &mut batch.b[..BLOCK]);
+    let (bdx, bdy, br2) = (&mut batch.dx[..BLOCK], &mut batch.dy[..BLOCK], &mut batch.r2[..BLOCK]);
+    let bwraps = &mut batch.wraps_x[..BLOCK];
+    let (lx, half_x) = (domain.lx, 0.5 * domain.lx);
+    let (ly, half_y) = (domain.ly, 0.5 * domain.ly);
+    // A local count keeps the loop-carried dependency in a register.
+    let mut n = 0;
+    for k in 0..len {
+        let (a, b) = (first[k], second[k]);
+        let raw_dx = x[a as usize] - x[b as usize];
+        let dx = min_image(raw_dx, lx, half_x);
+        let raw_dy = y[a as usize] - y[b as usize];
+        let dy = if PERIODIC_Y { min_image(raw_dy, ly, half_y) } else { raw_dy };
+        let r2 = dx * dx + dy * dy;
+        let slot = n & mask;
+        ba[slot] = a;
+        bb[slot] = b;
+        bdx[slot] = dx;
+        bdy[slot] = dy;
+        br2[slot] = r2;
+        bwraps[slot] = dx != raw_dx;
+        n += (r2 < 1.0) as usize;
+    }
+    n
+}
+
 /// What one worker evaluates: a segment of the pair list over the particles.
 #[derive(Clone, Copy)]
 struct Job<'a> {
@@ -382,29 +428,12 @@ fn run_worker(sums: &mut WorkerSums, job: Job) {
     let mut start = entries.start;
     while start < entries.end {
         let end = (start + BLOCK).min(entries.end);
-        // Every entry is written and the count advanced only for pairs within r_c: no
-        // data-dependent branch (about 60% of the entries are kept).
-        // A local count keeps the loop-carried dependency in a register.
-        let mut n = 0;
-        for k in start..end {
-            let (a, b) = list.entry(k);
-            let (lo, hi) = list.entry_ids(k);
-            // The same arithmetic as the cell-list traversal: difference, then minimum image.
-            let raw_dx = p.x[a] - p.x[b];
-            let dx = domain.image_x(raw_dx);
-            let dy = domain.image_y(p.y[a] - p.y[b]);
-            let r2 = dx * dx + dy * dy;
-            batch.a[n] = a as u32;
-            batch.b[n] = b as u32;
-            batch.lo[n] = lo;
-            batch.hi[n] = hi;
-            batch.dx[n] = dx;
-            batch.dy[n] = dy;
-            batch.r2[n] = r2;
-            batch.wraps_x[n] = dx != raw_dx;
-            n += (r2 < 1.0) as usize;
-        }
-        batch.len = n;
+        let block = list.entries(start..end);
+        batch.len = if domain.periodic_y {
+            gather_within_cutoff::<true>(&mut batch, block, &p.x, &p.y, domain)
+        } else {
+            gather_within_cutoff::<false>(&mut batch, block, &p.x, &p.y, domain)
+        };
         for first in (0..batch.len).step_by(LANES) {
             let m = (batch.len - first).min(LANES);
             visit_lanes(sums, &batch, first, m, p, vel, s, &table);
@@ -452,6 +481,7 @@ pub fn pair_pass(
     work: &mut Workspace,
 ) {
     let n = p.len();
+    assert_eq!(list.particle_count(), n, "the pair list was built for other particles");
     let substrate = settings.exchange.is_some();
     let segments = list.segments();
     work.workers.resize_with(segments.len(), WorkerSums::default);

@@ -27,6 +27,7 @@ pub mod render;
 pub mod rng;
 pub mod run;
 pub mod sim;
+pub mod simd;
 pub mod state;
 pub mod substrate;
 pub mod sweep;

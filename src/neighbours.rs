@@ -15,7 +15,7 @@ use std::ops::Range;
 
 use rayon::prelude::*;
 
-use crate::cells::{CellList, Domain};
+use crate::cells::{CellList, Domain, min_image};
 use crate::state::ParticleKind;
 
 /// Relative margin on the half-skin displacement limit that absorbs rounding in the displacement
@@ -28,7 +28,132 @@ struct Sorted {
     x: Vec<f64>,
     y: Vec<f64>,
     id: Vec<u32>,
-    wall: Vec<bool>,
+    /// 1 for a wall particle, else 0.
+    wall: Vec<u32>,
+}
+
+/// Entries written past the count by one step of a candidate loop (the SIMD loop stores whole
+/// vectors of 8).
+const CANDIDATE_SLACK: usize = 8;
+
+/// What a candidate loop needs besides the particles: the box and the squared cut-off.
+#[derive(Clone, Copy, Debug)]
+struct Reach {
+    lx: f64,
+    half_x: f64,
+    ly: f64,
+    half_y: f64,
+    periodic_y: bool,
+    cutoff2: f64,
+}
+
+impl Reach {
+    fn new(domain: &Domain, cutoff2: f64) -> Reach {
+        Reach {
+            lx: domain.lx,
+            half_x: 0.5 * domain.lx,
+            ly: domain.ly,
+            half_y: 0.5 * domain.ly,
+            periodic_y: domain.periodic_y,
+            cutoff2,
+        }
+    }
+}
+
+/// Appends to `first`/`second` from index `n` the pairs (i, j), j in `js` (positions in cell
+/// order), closer than the cut-off and not both walls, as slots oriented smaller id first;
+/// returns the new count. Every candidate is written and the count advanced only for the pairs
+/// kept, so that the loop has no data-dependent branch (about a third of the candidates are
+/// kept, which a branch would mispredict often). `first` and `second` must have room for
+/// `n + js.len() + CANDIDATE_SLACK` entries.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn candidates_scalar(
+    i: usize,
+    js: Range<usize>,
+    s: &Sorted,
+    order: &[u32],
+    reach: &Reach,
+    first: &mut [u32],
+    second: &mut [u32],
+    mut n: usize,
+) -> usize {
+    let (xi, yi, id_i, wall_i, slot_i) = (s.x[i], s.y[i], s.id[i], s.wall[i], order[i]);
+    let (sx, sy, sid, swall, sorder) = (&s.x[js.clone()], &s.y[js.clone()], &s.id[js.clone()], &s.wall[js.clone()], &order[js]);
+    for q in 0..sx.len() {
+        let dx = min_image(xi - sx[q], reach.lx, reach.half_x);
+        let dy = if reach.periodic_y { min_image(yi - sy[q], reach.ly, reach.half_y) } else { yi - sy[q] };
+        // Bitwise, not short-circuit, so that no branch is taken on the data.
+        let keep = (dx * dx + dy * dy < reach.cutoff2) & (wall_i & swall[q] == 0);
+        let j_first = sid[q] < id_i;
+        first[n] = if j_first { sorder[q] } else { slot_i };
+        second[n] = if j_first { slot_i } else { sorder[q] };
+        n += keep as usize;
+    }
+    n
+}
+
+/// [`candidates_scalar`] in AVX-512 vectors of 8 candidates, with the same arithmetic (so the
+/// same pairs, in the same order): the kept lanes are compressed to the front of a vector that
+/// is stored whole.
+///
+/// # Safety
+/// The CPU must support AVX-512F and AVX-512VL; `first` and `second` must have room as for
+/// [`candidates_scalar`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl")]
+#[inline]
+#[allow(clippy::too_many_arguments)]
+unsafe fn candidates_avx512(
+    i: usize,
+    js: Range<usize>,
+    s: &Sorted,
+    order: &[u32],
+    reach: &Reach,
+    first: &mut [u32],
+    second: &mut [u32],
+    mut n: usize,
+) -> usize {
+    use crate::simd::image_avx512;
+    use std::arch::x86_64::*;
+    assert!(js.end <= s.x.len() && js.end <= order.len() && n + js.len() + CANDIDATE_SLACK <= first.len().min(second.len()));
+    let (xi, yi) = (_mm512_set1_pd(s.x[i]), _mm512_set1_pd(s.y[i]));
+    let id_i = _mm256_set1_epi32(s.id[i] as i32);
+    let slot_i = _mm256_set1_epi32(order[i] as i32);
+    let wall_i = s.wall[i] != 0;
+    let (lx, half_x, neg_half_x) = (_mm512_set1_pd(reach.lx), _mm512_set1_pd(reach.half_x), _mm512_set1_pd(-reach.half_x));
+    let (ly, half_y, neg_half_y) = (_mm512_set1_pd(reach.ly), _mm512_set1_pd(reach.half_y), _mm512_set1_pd(-reach.half_y));
+    let cutoff2 = _mm512_set1_pd(reach.cutoff2);
+    let mut j = js.start;
+    while j < js.end {
+        let left = js.end - j;
+        let lanes: __mmask8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
+        // SAFETY (this block): masked loads read only lanes j..js.end, inside the slices; the
+        // stores write 8 entries from n, inside `first`/`second` by the assertion above.
+        unsafe {
+            let xj = _mm512_maskz_loadu_pd(lanes, s.x.as_ptr().add(j));
+            let yj = _mm512_maskz_loadu_pd(lanes, s.y.as_ptr().add(j));
+            let dx = image_avx512(_mm512_sub_pd(xi, xj), lx, half_x, neg_half_x);
+            let dy0 = _mm512_sub_pd(yi, yj);
+            let dy = if reach.periodic_y { image_avx512(dy0, ly, half_y, neg_half_y) } else { dy0 };
+            let r2 = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
+            let mut keep = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, cutoff2);
+            if wall_i {
+                let wall_j = _mm256_maskz_loadu_epi32(lanes, s.wall.as_ptr().add(j) as *const i32);
+                keep &= !_mm256_test_epi32_mask(wall_j, wall_j);
+            }
+            let id_j = _mm256_maskz_loadu_epi32(lanes, s.id.as_ptr().add(j) as *const i32);
+            let slot_j = _mm256_maskz_loadu_epi32(lanes, order.as_ptr().add(j) as *const i32);
+            let j_first = _mm256_cmplt_epu32_mask(id_j, id_i);
+            let f = _mm256_mask_blend_epi32(j_first, slot_i, slot_j);
+            let g = _mm256_mask_blend_epi32(j_first, slot_j, slot_i);
+            _mm256_storeu_si256(first.as_mut_ptr().add(n) as *mut __m256i, _mm256_maskz_compress_epi32(keep, f));
+            _mm256_storeu_si256(second.as_mut_ptr().add(n) as *mut __m256i, _mm256_maskz_compress_epi32(keep, g));
+            n += keep.count_ones() as usize;
+        }
+        j += 8;
+    }
+    n
 }
 
 /// The pairs whose half-stencil home cell lies in one block of cell rows: one thread builds it
@@ -40,10 +165,7 @@ pub struct Segment {
     /// Slots of the smaller-id and of the larger-id particle of each pair.
     first: Vec<u32>,
     second: Vec<u32>,
-    /// Their ids (fixed until storage is permuted).
-    first_id: Vec<u32>,
-    second_id: Vec<u32>,
-    /// Entries of the four vectors above that are valid (they only grow).
+    /// Entries of the two vectors above that are valid (they only grow).
     len: usize,
     /// The smallest range of slots the pairs touch.
     window: Range<usize>,
@@ -71,53 +193,86 @@ impl Segment {
         (self.first[k] as usize, self.second[k] as usize)
     }
 
-    /// Ids (smaller, larger) of the particles of pair `k`.
+    /// Slots of the smaller-id and of the larger-id particle of pairs `range` (two slices of
+    /// equal length).
     #[inline]
-    pub fn entry_ids(&self, k: usize) -> (u32, u32) {
-        (self.first_id[k], self.second_id[k])
+    pub fn entries(&self, range: Range<usize>) -> [&[u32]; 2] {
+        [&self.first[range.clone()], &self.second[range]]
     }
 
     /// Lists the candidate pairs of this segment's rows within the cells' cut-off, leaving out
-    /// wall-wall pairs. Candidates are written unconditionally and the count advanced only for
-    /// the pairs kept, so that the loop has no data-dependent branch (about a third of the
-    /// candidates are kept, which a branch would mispredict often).
+    /// wall-wall pairs, with the AVX-512 candidate loop where the CPU has it (same list).
     fn build(&mut self, cells: &CellList, sorted: &Sorted, domain: &Domain) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::avx512_available() {
+            // SAFETY: AVX-512F and VL were detected.
+            unsafe { self.build_avx512(cells, sorted, domain) };
+            return;
+        }
+        self.build_with(cells, sorted, domain, candidates_scalar);
+    }
+
+    /// [`Self::build`] with the AVX-512 candidate loop.
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F and AVX-512VL.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512vl")]
+    unsafe fn build_avx512(&mut self, cells: &CellList, sorted: &Sorted, domain: &Domain) {
+        // SAFETY: the features are enabled here; the room is provided by `build_with`.
+        self.build_with(cells, sorted, domain, |i, js, s, o, r, f, g, n| unsafe { candidates_avx512(i, js, s, o, r, f, g, n) });
+    }
+
+    /// The build with candidate loop `candidates` ([`candidates_scalar`] or its SIMD twin). For
+    /// each home cell, the neighbour ranges that are adjacent in cell order are merged, so that
+    /// each particle scans a few long runs: the rest of its cell followed by the right neighbour,
+    /// and the three cells above.
+    #[inline(always)]
+    fn build_with(
+        &mut self,
+        cells: &CellList,
+        sorted: &Sorted,
+        domain: &Domain,
+        candidates: impl Fn(usize, Range<usize>, &Sorted, &[u32], &Reach, &mut [u32], &mut [u32], usize) -> usize,
+    ) {
         let order = cells.cell_order();
-        let cutoff2 = cells.cutoff2();
-        let (sx, sy, sid, swall) = (&sorted.x[..], &sorted.y[..], &sorted.id[..], &sorted.wall[..]);
+        let reach = Reach::new(domain, cells.cutoff2());
         let mut count = 0;
-        cells.for_each_cell_pair_in_rows(self.rows.clone(), |home, other| {
-            let most = home.len() * other.as_ref().map_or(home.len(), |o| o.len());
-            if self.first.len() < count + most {
-                let grown = (count + most).max(2 * self.first.len());
-                for v in [&mut self.first, &mut self.second, &mut self.first_id, &mut self.second_id] {
-                    v.resize(grown, 0);
+        cells.for_each_home_cell_in_rows(self.rows.clone(), |home, others| {
+            // The run after each particle of the home cell, extended by the right neighbour
+            // when it follows in cell order; then the other neighbours, adjacent ones merged.
+            let mut rest = others;
+            let mut tail_end = home.end;
+            if let Some(right) = others.first()
+                && right.start == home.end
+            {
+                tail_end = right.end;
+                rest = &others[1..];
+            }
+            let mut runs: [Range<usize>; 4] = Default::default();
+            let mut n_runs = 0;
+            for r in rest {
+                if n_runs > 0 && runs[n_runs - 1].end == r.start {
+                    runs[n_runs - 1].end = r.end;
+                } else {
+                    runs[n_runs] = r.clone();
+                    n_runs += 1;
                 }
             }
-            let (first, second) = (&mut self.first[..], &mut self.second[..]);
-            let (first_id, second_id) = (&mut self.first_id[..], &mut self.second_id[..]);
-            // A local count keeps the loop-carried dependency in a register.
-            let mut n = count;
-            for i in home.clone() {
-                let (xi, yi, id_i, wall_i) = (sx[i], sy[i], sid[i], swall[i]);
-                let others = match &other {
-                    None => i + 1..home.end,
-                    Some(o) => o.clone(),
-                };
-                for j in others {
-                    let dx = domain.image_x(xi - sx[j]);
-                    let dy = domain.image_y(yi - sy[j]);
-                    // Bitwise, not short-circuit, so that no branch is taken on the data.
-                    let keep = (dx * dx + dy * dy < cutoff2) & !(wall_i & swall[j]);
-                    let (a, b) = if sid[j] < id_i { (j, i) } else { (i, j) };
-                    first[n] = order[a];
-                    second[n] = order[b];
-                    first_id[n] = sid[a];
-                    second_id[n] = sid[b];
-                    n += keep as usize;
+            let runs = &runs[..n_runs];
+            let per_particle = tail_end - home.start + runs.iter().map(|r| r.len()).sum::<usize>();
+            let most = count + home.len() * per_particle + CANDIDATE_SLACK;
+            if self.first.len() < most {
+                let grown = most.max(2 * self.first.len());
+                self.first.resize(grown, 0);
+                self.second.resize(grown, 0);
+            }
+            for i in home {
+                count = candidates(i, i + 1..tail_end, sorted, order, &reach, &mut self.first, &mut self.second, count);
+                for r in runs {
+                    count = candidates(i, r.clone(), sorted, order, &reach, &mut self.first, &mut self.second, count);
                 }
             }
-            count = n;
         });
         self.len = count;
         let (mut lo, mut hi) = (u32::MAX, 0u32);
@@ -188,6 +343,11 @@ impl PairList {
         &self.segments
     }
 
+    /// Number of particles at the last build (their slots are what the list holds).
+    pub fn particle_count(&self) -> usize {
+        self.x_ref.len()
+    }
+
     /// Number of listed pairs.
     pub fn len(&self) -> usize {
         self.segments.iter().map(Segment::len).sum()
@@ -235,7 +395,7 @@ impl PairList {
         sorted.id.clear();
         sorted.id.extend(order.iter().map(|&k| id[k as usize]));
         sorted.wall.clear();
-        sorted.wall.extend(order.iter().map(|&k| kind[k as usize] == ParticleKind::Wall));
+        sorted.wall.extend(order.iter().map(|&k| (kind[k as usize] == ParticleKind::Wall) as u32));
         let rows = self.cells.rows();
         let parts = rayon::current_num_threads().clamp(1, rows);
         self.segments.resize_with(parts, Segment::default);
@@ -338,7 +498,6 @@ mod tests {
                 }
                 for s in list.segments() {
                     assert!((0..s.len()).all(|k| id[s.entry(k).0] < id[s.entry(k).1]));
-                    assert!((0..s.len()).all(|k| s.entry_ids(k) == (id[s.entry(k).0], id[s.entry(k).1])));
                 }
                 assert_eq!(within_cutoff(&list, &x, &y, &id, &d), brute_force_pairs(&x, &y, &id, &d));
                 for k in 0..n {
@@ -348,6 +507,39 @@ mod tests {
                 }
             }
             assert!(rebuilds > 1 && rebuilds < 40, "{rebuilds} rebuilds in 40 updates");
+        }
+    }
+
+    /// The AVX-512 candidate loop lists exactly the pairs of the scalar loop, in the same order,
+    /// with walls (left out in pairs) and without, in a periodic box and a bounded one.
+    #[test]
+    fn simd_candidate_loop_lists_the_scalar_pairs() {
+        if !crate::simd::avx512_available() {
+            eprintln!("no AVX-512 on this CPU: the scalar candidate loop is the only one");
+            return;
+        }
+        for d in [
+            Domain { lx: 12.3, y0: -1.0, ly: 7.5, periodic_y: false },
+            Domain { lx: 9.0, y0: 0.0, ly: 6.2, periodic_y: true },
+        ] {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+            let n = (4.0 * d.lx * d.ly) as usize;
+            let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
+            let y: Vec<f64> = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
+            let id: Vec<u32> = (0..n as u32).map(|k| (k * 7919) % n as u32).collect();
+            let kind: Vec<ParticleKind> =
+                (0..n).map(|k| if y[k] < d.y0 + 1.0 { ParticleKind::Wall } else { ParticleKind::Fluid }).collect();
+            let mut list = PairList::new(&d, 0.3);
+            list.rebuild(&x, &y, &id, &kind, &d);
+            for segment in &list.segments {
+                let mut scalar = segment.clone();
+                scalar.build_with(&list.cells, &list.sorted, &d, candidates_scalar);
+                assert!(segment.len > 0);
+                assert_eq!(scalar.len, segment.len);
+                assert_eq!(scalar.first[..scalar.len], segment.first[..segment.len]);
+                assert_eq!(scalar.second[..scalar.len], segment.second[..segment.len]);
+                assert_eq!(scalar.window, segment.window);
+            }
         }
     }
 

@@ -1,0 +1,37 @@
+//! What the explicit SIMD loops share: run-time detection of AVX-512 and the minimum image in
+//! AVX-512 vectors. Every SIMD loop has a scalar twin with the same IEEE arithmetic, used where
+//! the CPU lacks the instructions, and a test that both give the same bits.
+
+/// Whether the CPU has AVX-512F and AVX-512VL (checked once).
+#[cfg(target_arch = "x86_64")]
+pub fn avx512_available() -> bool {
+    static AVAILABLE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *AVAILABLE.get_or_init(|| std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl"))
+}
+
+/// Whether the CPU has AVX-512F and AVX-512VL: never off x86-64.
+#[cfg(not(target_arch = "x86_64"))]
+pub fn avx512_available() -> bool {
+    false
+}
+
+/// Minimum image of a separation in a period `l` [r_c], per lane; `half` = l / 2 and `neg_half`
+/// = -l / 2 (precomputed). The arithmetic of [`crate::cells::Domain::image_x`]: d - l where
+/// d > l / 2, d + l where d < -l / 2, else d.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+pub fn image_avx512(
+    d: std::arch::x86_64::__m512d,
+    l: std::arch::x86_64::__m512d,
+    half: std::arch::x86_64::__m512d,
+    neg_half: std::arch::x86_64::__m512d,
+) -> std::arch::x86_64::__m512d {
+    use std::arch::x86_64::*;
+    let above = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(d, half);
+    let below = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(d, neg_half);
+    _mm512_mask_add_pd(_mm512_mask_sub_pd(d, above, d, l), below, d, l)
+}
