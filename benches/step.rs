@@ -10,11 +10,13 @@
 //! - `neighbour_build`: a full rebuild of the Verlet pair list (`PairList::update` after
 //!   `invalidate`; the cell list of width r_c + skin and the pair search). A run rebuilds every
 //!   few steps (the run summary prints how often), so this is not paid every step;
-//! - `pair_forces`: `interactions::pair_pass` without substrate (`poiseuille` state);
+//! - `pair_forces`: `interactions::pair_pass` without substrate (`poiseuille` state; the
+//!   reduction of the per-thread sums included, no body force);
 //! - `pair_forces_exchange`: `pair_pass` with `ExchangeParams::new(3.3, 0.0)` (`fig2` state,
 //!   substrate on); the substrate exchange costs the difference;
-//! - `integrate`: `integrate::predict` followed by `integrate::correct` (with the forces held
-//!   fixed, so velocities drift; the arithmetic is the same whatever the values);
+//! - `integrate`: `integrate::predict` followed by `integrate::correct` on all particles as
+//!   one chunk (with the forces held fixed, so velocities drift; the arithmetic is the same
+//!   whatever the values);
 //! - `biology`: `Simulation::transport_and_react` (substrate update, Monod uptake, growth and
 //!   spreading) on the inoculated `fig2` state;
 //! - `step_poiseuille`: `Simulation::advance` on `poiseuille`;
@@ -41,6 +43,7 @@ use biofilm_dpd::neighbours::PairList;
 use biofilm_dpd::presets::preset;
 use biofilm_dpd::rng::Stream;
 use biofilm_dpd::sim::Simulation;
+use biofilm_dpd::state::ParticleKind;
 use biofilm_dpd::substrate::ExchangeParams;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rayon::{ThreadPool, ThreadPoolBuilder};
@@ -109,6 +112,7 @@ fn settings<'a>(table: &'a PairTable, sim: &Simulation, exchange: Option<Exchang
         step: sim.step,
         inv_sqrt_dt: 1.0 / sim.config.dpd.dt.sqrt(),
         exchange,
+        body_force: [0.0; ParticleKind::COUNT],
         exchange_across_x: false,
     }
 }
@@ -164,8 +168,8 @@ fn phases(c: &mut Criterion) {
         group.bench_function(BenchmarkId::new("integrate", sys.label), |b| {
             pool.install(|| {
                 b.iter(|| {
-                    predict(&mut p, (&mut px, &mut py), mobility, dt, lambda);
-                    correct(&mut p, mobility, dt);
+                    predict(&mut p.whole(), (&mut px, &mut py), mobility, dt, lambda);
+                    correct(&mut p.whole(), mobility, dt);
                 })
             })
         });

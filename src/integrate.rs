@@ -11,13 +11,14 @@
 //! with m = 1. Only mobile particles are integrated; immobile ones keep zero velocity.
 
 use crate::forces::Mobility;
-use crate::state::Particles;
+use crate::state::Chunk;
 
-/// First half of a step: moves mobile particles, writes the predicted velocities v~ into
-/// `pred` [r_c / time] and leaves v(t) + dt/2 f(t) in the velocity arrays. `dt` [time],
-/// `lambda` dimensionless.
-pub fn predict(p: &mut Particles, pred: (&mut [f64], &mut [f64]), mobility: Mobility, dt: f64, lambda: f64) {
+/// First half of a step for the particles of `p`: moves mobile particles, writes the predicted
+/// velocities v~ into `pred` [r_c / time] (slices of the chunk's length) and leaves
+/// v(t) + dt/2 f(t) in the velocity arrays. `dt` [time], `lambda` dimensionless.
+pub fn predict(p: &mut Chunk, pred: (&mut [f64], &mut [f64]), mobility: Mobility, dt: f64, lambda: f64) {
     let (px, py) = pred;
+    assert!(px.len() == p.len() && py.len() == p.len(), "predicted velocities for another chunk");
     for k in 0..p.len() {
         if !mobility.moves(p.kind[k]) {
             px[k] = 0.0;
@@ -34,8 +35,9 @@ pub fn predict(p: &mut Particles, pred: (&mut [f64], &mut [f64]), mobility: Mobi
     }
 }
 
-/// Second half of a step: v(t+dt) = [v(t) + dt/2 f(t)] + dt/2 f(t+dt) for mobile particles.
-pub fn correct(p: &mut Particles, mobility: Mobility, dt: f64) {
+/// Second half of a step: v(t+dt) = [v(t) + dt/2 f(t)] + dt/2 f(t+dt) for the mobile particles
+/// of `p`.
+pub fn correct(p: &mut Chunk, mobility: Mobility, dt: f64) {
     for k in 0..p.len() {
         if mobility.moves(p.kind[k]) {
             p.vx[k] += 0.5 * dt * p.fx[k];

@@ -13,51 +13,18 @@ use crate::bonds::{Bond, bond_force};
 use std::ops::Range;
 
 use crate::cells::{Domain, min_image};
+use crate::fixed::{FIXED_SCALE, to_fixed_lanes};
 use crate::forces::{PairCoefficients, PairTable, dpd_pair};
 use crate::neighbours::{PairList, Segment};
 use crate::rng::{LANES, Stream, pair_words, pair_words_lanes, unit_variance};
-use crate::state::{ParticleKind, Particles};
+use crate::state::{ParticleKind, Particles, chunk_len};
 use crate::substrate::{ExchangeParams, exchange_pair};
 use rayon::prelude::*;
-
-/// Fixed-point scale for per-particle sums: 2^40, exact under multiplication.
-const FIXED_SCALE: f64 = 1_099_511_627_776.0;
 
 /// Word of the pair's Philox block used for the random force of Eq. (18).
 const WORD_FORCE: usize = 0;
 /// Word of the pair's Philox block used for the fluctuating exchange of Eq. (19).
 const WORD_SUBSTRATE: usize = 1;
-
-#[inline]
-fn to_fixed(v: f64) -> i64 {
-    (v * FIXED_SCALE) as i64
-}
-
-/// 1.5 * 2^52: adding it to an integer-valued f64 of magnitude below 2^51 puts the integer in the
-/// low mantissa bits exactly.
-const MAGIC: f64 = 6_755_399_441_055_744.0;
-
-/// [`to_fixed`] of every lane, bit for bit, in arithmetic that SIMD units have (x86 before
-/// AVX-512 has no packed f64 -> i64 conversion): truncate, then read the integer from the
-/// mantissa after adding [`MAGIC`]. That is exact while |v| 2^40 < 2^51 (|v| < 2048, far beyond
-/// any pair force or exchange rate of a healthy run); otherwise, or for NaN, every lane is
-/// converted by [`to_fixed`] itself.
-#[inline(always)]
-fn to_fixed_lanes(v: &[f64; LANES]) -> [i64; LANES] {
-    let mut out = [0i64; LANES];
-    let mut exact = true;
-    for l in 0..LANES {
-        let t = (v[l] * FIXED_SCALE).trunc();
-        exact &= t.abs() < 2_251_799_813_685_248.0;
-        out[l] = (t + MAGIC).to_bits() as i64 - MAGIC.to_bits() as i64;
-    }
-    if !exact {
-        for l in 0..LANES {
-            out[l] = to_fixed(v[l]);
-        }
-    }
-    out
-}
 
 /// Listed pairs examined per block: the block's pairs within r_c are gathered into a short
 /// buffer (which stays in the L1 cache) and then handed to the kernels `LANES` at a time.
@@ -153,6 +120,9 @@ pub struct PassSettings<'a> {
     pub inv_sqrt_dt: f64,
     /// Substrate exchange, if particles carry substrate.
     pub exchange: Option<ExchangeParams>,
+    /// Force along x added to the pair force of each particle, per kind (index
+    /// `ParticleKind as usize`) [energy / r_c]: the body force that drives the flow.
+    pub body_force: [f64; ParticleKind::COUNT],
     /// Whether substrate is exchanged across the periodic x boundary. In the channel it is not:
     /// the boundary is the inlet/outlet plane, where fresh fluid enters with the inlet
     /// concentration and the outlet has no diffusive flux back into the inlet.
@@ -467,8 +437,8 @@ fn run_worker_dispatch(sums: &mut WorkerSums, job: Job) {
 }
 
 /// Runs the pair pass over the pairs of `list` (which must be up to date for the current
-/// positions, see [`PairList::update`]): writes the pair force into `p.fx`, `p.fy`
-/// [energy / r_c] (velocities for the dissipative force are `vel`, the predicted velocities of
+/// positions, see [`PairList::update`]): writes the pair force plus the body force of
+/// `settings` into `p.fx`, `p.fy` [energy / r_c] (velocities for the dissipative force are `vel`, the predicted velocities of
 /// the integrator) and, when substrate is exchanged, the exchange rate into `rate` [1 / time].
 /// One worker per segment of the list, in parallel.
 pub fn pair_pass(
@@ -482,6 +452,7 @@ pub fn pair_pass(
 ) {
     let n = p.len();
     assert_eq!(list.particle_count(), n, "the pair list was built for other particles");
+    assert_eq!(rate.len(), n, "one exchange rate per particle");
     let substrate = settings.exchange.is_some();
     let segments = list.segments();
     work.workers.resize_with(segments.len(), WorkerSums::default);
@@ -496,19 +467,26 @@ pub fn pair_pass(
             work.workers.par_iter_mut().zip(segments.par_iter()).for_each(run);
         }
     }
+    // The per-thread sums added slot by slot, in parallel chunks, plus the body force.
     let workers = &work.workers;
     let sum = |k: usize, pick: fn(&WorkerSums) -> &Vec<i64>| -> f64 {
         workers.iter().map(|w| w.at(k, pick)).sum::<i64>() as f64 / FIXED_SCALE
     };
-    for k in 0..n {
-        p.fx[k] = sum(k, |w| &w.fx);
-        p.fy[k] = sum(k, |w| &w.fy);
-    }
-    if substrate {
-        for (k, r) in rate.iter_mut().enumerate().take(n) {
-            *r = sum(k, |w| &w.dc);
-        }
-    }
+    let len = chunk_len(n);
+    let body_force = settings.body_force;
+    (p.fx.par_chunks_mut(len), p.fy.par_chunks_mut(len), p.kind.par_chunks(len), rate.par_chunks_mut(len))
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(c, (fx, fy, kind, rate))| {
+            for q in 0..fx.len() {
+                let k = c * len + q;
+                fx[q] = sum(k, |w| &w.fx) + body_force[kind[q] as usize];
+                fy[q] = sum(k, |w| &w.fy);
+                if substrate {
+                    rate[q] = sum(k, |w| &w.dc);
+                }
+            }
+        });
 }
 
 /// Pair forces by brute force over all pairs, in plain floating point, with the same kernel and

@@ -11,6 +11,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod continuum;
 pub mod fields;
+pub mod fixed;
 pub mod forces;
 pub mod formats;
 pub mod fragments;

@@ -16,7 +16,7 @@ use std::ops::Range;
 use rayon::prelude::*;
 
 use crate::cells::{CellList, Domain, min_image};
-use crate::state::ParticleKind;
+use crate::state::{ParticleKind, chunk_len};
 
 /// Relative margin on the half-skin displacement limit that absorbs rounding in the displacement
 /// and distance arithmetic (both are exact to ~1e-16 relative; the margin is far larger).
@@ -370,7 +370,7 @@ impl PairList {
 
     /// Makes the list hold every pair within r_c at positions (`x`, `y`), rebuilding it if it is
     /// stale or the particles have moved too far since the last build (see
-    /// [`Self::moved_half_skin`]); returns whether it was rebuilt. The segments are built in
+    /// [`Self::stale_after`]); returns whether it was rebuilt. The segments are built in
     /// parallel, one per rayon thread. Wall-wall pairs are left out: walls carry neither force
     /// nor substrate.
     pub fn update(&mut self, x: &[f64], y: &[f64], id: &[u32], kind: &[ParticleKind], domain: &Domain) -> bool {
@@ -418,31 +418,80 @@ impl PairList {
 
     /// Whether the next `update` at positions (`x`, `y`) will rebuild the list.
     pub fn stale(&self, x: &[f64], y: &[f64], domain: &Domain) -> bool {
-        !self.valid || x.len() != self.x_ref.len() || self.moved_half_skin(x, y, domain)
+        self.stale_after(self.drift(x, y, 0, domain), x, y, domain)
     }
 
-    /// Whether the displacements since the build could have brought a pair not in the list
-    /// within r_c. A pair's separation changes by d_i - d_j, and |d_i - d_j| <= |d_i - u| +
-    /// |d_j - u| for any common vector u, so the list stays complete while every displacement
-    /// lies within skin / 2 (less a rounding margin) of one u. u is the centre of the bounding box
-    /// of the displacements: a uniform drift (the mean flow) then costs no rebuilds; only the
-    /// spread of the displacements (thermal motion, shear) does. Always true for skin 0.
-    fn moved_half_skin(&self, x: &[f64], y: &[f64], domain: &Domain) -> bool {
-        let displacement = |k: usize| (domain.image_x(x[k] - self.x_ref[k]), domain.image_y(y[k] - self.y_ref[k]));
-        let (mut lo, mut hi) = ((f64::INFINITY, f64::INFINITY), (f64::NEG_INFINITY, f64::NEG_INFINITY));
-        for k in 0..x.len() {
-            let (dx, dy) = displacement(k);
-            lo = (lo.0.min(dx), lo.1.min(dy));
-            hi = (hi.0.max(dx), hi.1.max(dy));
+    /// The bounding box of the displacements since the build of the particles in slots
+    /// `offset..offset + x.len()`, at positions (`x`, `y`) (one chunk of all positions); empty
+    /// when the list is stale for another reason. Chunks' boxes combine with [`Drift::union`].
+    pub fn drift(&self, x: &[f64], y: &[f64], offset: usize, domain: &Domain) -> Drift {
+        let mut d = Drift::EMPTY;
+        if !self.valid || offset + x.len() > self.x_ref.len() || y.len() != x.len() {
+            return d;
         }
-        let centre = (0.5 * (lo.0 + hi.0), 0.5 * (lo.1 + hi.1));
+        let (x_ref, y_ref) = (&self.x_ref[offset..offset + x.len()], &self.y_ref[offset..offset + x.len()]);
+        for k in 0..x.len() {
+            let (dx, dy) = (domain.image_x(x[k] - x_ref[k]), domain.image_y(y[k] - y_ref[k]));
+            d.lo = (d.lo.0.min(dx), d.lo.1.min(dy));
+            d.hi = (d.hi.0.max(dx), d.hi.1.max(dy));
+        }
+        d
+    }
+
+    /// Whether the list must be rebuilt at positions (`x`, `y`), given `drift`, the bounding box
+    /// of all displacements since the build (the union of [`Self::drift`] over chunks that
+    /// cover every slot). A pair's separation changes by d_i - d_j, and
+    /// |d_i - d_j| <= |d_i - u| + |d_j - u| for any common vector u, so the list stays complete while every displacement
+    /// lies within skin / 2 (less a rounding margin) of one u. u is the centre of the bounding
+    /// box: a uniform drift (the mean flow) then costs no rebuilds; only the spread of the
+    /// displacements (thermal motion, shear) does. When half the box's diagonal is below the
+    /// limit no displacement can reach it and the particles are not visited again; otherwise
+    /// each displacement is tested (in parallel chunks). Always true for skin 0.
+    pub fn stale_after(&self, drift: Drift, x: &[f64], y: &[f64], domain: &Domain) -> bool {
+        if !self.valid || x.len() != self.x_ref.len() {
+            return true;
+        }
+        let centre = (0.5 * (drift.lo.0 + drift.hi.0), 0.5 * (drift.lo.1 + drift.hi.1));
         let limit = 0.5 * self.skin * (1.0 - LIMIT_MARGIN);
         let limit2 = limit * limit;
-        (0..x.len()).any(|k| {
-            let (dx, dy) = displacement(k);
-            let (ux, uy) = (dx - centre.0, dy - centre.1);
-            ux * ux + uy * uy >= limit2
-        })
+        let half = (0.5 * (drift.hi.0 - drift.lo.0), 0.5 * (drift.hi.1 - drift.lo.1));
+        // The margin covers the rounding of the centre and of the half diagonal.
+        if half.0 * half.0 + half.1 * half.1 < limit2 * (1.0 - LIMIT_MARGIN) {
+            return false;
+        }
+        let len = chunk_len(x.len());
+        (x.par_chunks(len), y.par_chunks(len), self.x_ref.par_chunks(len), self.y_ref.par_chunks(len)).into_par_iter().any(
+            |(x, y, x_ref, y_ref)| {
+                (0..x.len()).any(|k| {
+                    let (dx, dy) = (domain.image_x(x[k] - x_ref[k]), domain.image_y(y[k] - y_ref[k]));
+                    let (ux, uy) = (dx - centre.0, dy - centre.1);
+                    ux * ux + uy * uy >= limit2
+                })
+            },
+        )
+    }
+}
+
+/// The bounding box of particle displacements since a pair-list build [r_c]; see
+/// [`PairList::drift`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Drift {
+    /// Smallest displacement along x and along y.
+    lo: (f64, f64),
+    /// Largest displacement along x and along y.
+    hi: (f64, f64),
+}
+
+impl Drift {
+    /// The box of no displacements.
+    pub const EMPTY: Drift = Drift { lo: (f64::INFINITY, f64::INFINITY), hi: (f64::NEG_INFINITY, f64::NEG_INFINITY) };
+
+    /// The box of the displacements of both (exact: minima and maxima).
+    pub fn union(self, other: Drift) -> Drift {
+        Drift {
+            lo: (self.lo.0.min(other.lo.0), self.lo.1.min(other.lo.1)),
+            hi: (self.hi.0.max(other.hi.0), self.hi.1.max(other.hi.1)),
+        }
     }
 }
 

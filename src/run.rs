@@ -126,7 +126,7 @@ fn drive(
     while sim.step < total {
         sim.advance();
         sim.check_health()?;
-        if sim.step % config.output.sample_every == 0 {
+        if sim.step.is_multiple_of(config.output.sample_every) {
             fields.sample(&sim.particles);
         }
         if next.peek() == Some(&sim.step) {

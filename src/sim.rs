@@ -8,13 +8,15 @@ use crate::config::{BoxKind, Config, ConfigError, InitialFlow};
 use crate::forces::{Mobility, PairTable};
 use crate::integrate;
 use crate::interactions::{PassSettings, Workspace, brute_force_forces, pair_pass};
-use crate::neighbours::{PairList, listed_pairs_within_cutoff};
+use crate::fixed::from_fine;
+use crate::neighbours::{Drift, PairList, listed_pairs_within_cutoff};
 use crate::rng::{Stream, setup_rng};
-use crate::state::{ParticleKind, Particles, PermuteScratch};
+use crate::state::{ParticleKind, Particles, PermuteScratch, chunk_len};
 use crate::substrate::{ExchangeParams, monod_uptake};
 use crate::walls::{Inlet, Walls, apply_boundaries};
 use rand::RngExt;
 use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
 
 /// Running totals of the substrate and biomass budgets (dimensionless amounts: sums of c_s or c_b
 /// over particles).
@@ -231,15 +233,22 @@ impl Simulation {
     fn initial_forces(&mut self) {
         self.pred_vx.copy_from_slice(&self.particles.vx);
         self.pred_vy.copy_from_slice(&self.particles.vy);
-        self.compute_forces();
+        self.compute_forces(self.drift());
     }
 
-    /// Re-sorts storage and rebuilds the Verlet pair list when it is stale, builds the cell list
-    /// once the biofilm is inoculated (spreading uses it every step), and evaluates the pair pass and body force at the current positions with the
-    /// predicted velocities; the noise is that of step `self.step`.
-    fn compute_forces(&mut self) {
-        // The displacement test runs once per step.
-        let stale = self.pairs.stale(&self.particles.x, &self.particles.y, &self.domain);
+    /// The displacements since the last pair-list build, all particles in one chunk (the step
+    /// itself gathers them in parallel chunks while it moves the particles).
+    fn drift(&self) -> Drift {
+        self.pairs.drift(&self.particles.x, &self.particles.y, 0, &self.domain)
+    }
+
+    /// Re-sorts storage and rebuilds the Verlet pair list when it is stale (`drift`: the
+    /// bounding box of the displacements since its build, see [`PairList::stale_after`]),
+    /// builds the cell list once the biofilm is inoculated (spreading uses it every step), and
+    /// evaluates the pair pass and body force at the current positions with the predicted
+    /// velocities; the noise is that of step `self.step`.
+    fn compute_forces(&mut self, drift: Drift) {
+        let stale = self.pairs.stale_after(drift, &self.particles.x, &self.particles.y, &self.domain);
         if stale && self.particles.len() >= RESORT_AT_REBUILD {
             // In large systems storage is re-sorted by cell before every rebuild of the pair
             // list, so that the build and the pair pass walk memory nearly in order (results do
@@ -253,21 +262,14 @@ impl Simulation {
         if stale {
             self.pairs.rebuild(&p.x, &p.y, &p.id, &p.kind, &self.domain);
         }
-        let settings = settings_for(&self.table, &self.config, self.noise_stream, self.step, self.exchange);
+        let mut settings = settings_for(&self.table, &self.config, self.noise_stream, self.step, self.exchange);
+        // The body force drives the fluid; moving biofilm gets `biofilm_force` (0 in runs).
+        settings.body_force[ParticleKind::Fluid as usize] = self.config.dpd.body_force;
+        if self.mobility.biofilm_moves {
+            settings.body_force[ParticleKind::Biofilm as usize] = self.biofilm_force;
+        }
         let vel = (&self.pred_vx[..], &self.pred_vy[..]);
         pair_pass(&self.pairs, &self.domain, &mut self.particles, vel, &settings, &mut self.rate, &mut self.work);
-        let g = self.config.dpd.body_force;
-        let g_biofilm = self.biofilm_force;
-        if g != 0.0 || g_biofilm != 0.0 {
-            let p = &mut self.particles;
-            for k in 0..p.len() {
-                match p.kind[k] {
-                    ParticleKind::Fluid => p.fx[k] += g,
-                    ParticleKind::Biofilm if self.mobility.biofilm_moves => p.fx[k] += g_biofilm,
-                    _ => {}
-                }
-            }
-        }
     }
 
     /// Largest difference [energy / r_c] between the pair forces of the pair-list pass (with the
@@ -296,63 +298,117 @@ impl Simulation {
     /// Checks the state after a step: every position, velocity, c_s and c_b finite; no speed
     /// above 50 sqrt(k_B T) + 100 g W (far beyond thermal and flow speeds: a runaway); every mobile
     /// particle inside the box, and fluid between the wall surfaces. The error names the step,
-    /// the particle id and the quantity.
+    /// the particle id and the quantity (of the first failing slot). The particles are scanned
+    /// in parallel chunks by a branch-free test; only a chunk that fails is searched for the
+    /// message.
     pub fn check_health(&self) -> Result<(), String> {
-        let p = &self.particles;
+        let n = self.particles.len();
+        let len = chunk_len(n);
+        let first_bad = (0..n.div_ceil(len))
+            .into_par_iter()
+            .filter_map(|c| {
+                let slots = c * len..((c + 1) * len).min(n);
+                let healthy = slots.clone().fold(true, |ok, k| ok & self.healthy(k));
+                if healthy { None } else { slots.into_iter().find(|&k| self.problem(k).is_some()) }
+            })
+            .min();
+        match first_bad.and_then(|k| self.problem(k).map(|what| (k, what))) {
+            Some((k, what)) => {
+                Err(format!("blow-up at step {}: particle id {}: {what}", self.step, self.particles.id[k]))
+            }
+            None => Ok(()),
+        }
+    }
+
+    /// The runaway speed of [`Self::check_health`] [r_c / time].
+    fn runaway_speed(&self) -> f64 {
         let c = &self.config;
-        let runaway = 50.0 * c.dpd.kbt.sqrt() + 100.0 * c.dpd.body_force * c.geometry.width;
-        let fail =
-            |k: usize, what: String| Err(format!("blow-up at step {}: particle id {}: {what}", self.step, p.id[k]));
-        for k in 0..p.len() {
-            for (name, v) in
-                [("x", p.x[k]), ("y", p.y[k]), ("vx", p.vx[k]), ("vy", p.vy[k]), ("c_s", p.c_s[k]), ("c_b", p.c_b[k])]
-            {
-                if !v.is_finite() {
-                    return fail(k, format!("{name} = {v} is not finite"));
-                }
-            }
-            let speed2 = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k];
-            if speed2 > runaway * runaway {
-                return fail(k, format!("speed {:.3} exceeds the runaway limit {runaway:.1}", speed2.sqrt()));
-            }
-            if !self.mobility.moves(p.kind[k]) {
-                continue;
-            }
-            if p.x[k] < 0.0 || p.x[k] >= self.domain.lx {
-                return fail(k, format!("x = {} left the box [0, {})", p.x[k], self.domain.lx));
-            }
-            let (lo, hi) = match self.walls {
-                Some(w) if p.kind[k] == ParticleKind::Fluid => (0.0, w.width),
-                _ => (self.domain.y0, self.domain.y0 + self.domain.ly),
-            };
-            if p.y[k] < lo || p.y[k] > hi {
-                return fail(k, format!("y = {} escaped [{lo}, {hi}]", p.y[k]));
+        50.0 * c.dpd.kbt.sqrt() + 100.0 * c.dpd.body_force * c.geometry.width
+    }
+
+    /// The y range allowed to the particle in slot `k` if it moves [r_c].
+    #[inline]
+    fn allowed_y(&self, k: usize) -> (f64, f64) {
+        match self.walls {
+            Some(w) if self.particles.kind[k] == ParticleKind::Fluid => (0.0, w.width),
+            _ => (self.domain.y0, self.domain.y0 + self.domain.ly),
+        }
+    }
+
+    /// Whether slot `k` passes every test of [`Self::check_health`], without branches on the
+    /// values (the same tests as [`Self::problem`]).
+    #[inline]
+    fn healthy(&self, k: usize) -> bool {
+        let p = &self.particles;
+        let finite = p.x[k].is_finite()
+            & p.y[k].is_finite()
+            & p.vx[k].is_finite()
+            & p.vy[k].is_finite()
+            & p.c_s[k].is_finite()
+            & p.c_b[k].is_finite();
+        let runaway = self.runaway_speed();
+        let slow = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] <= runaway * runaway;
+        let (lo, hi) = self.allowed_y(k);
+        let inside = (p.x[k] >= 0.0) & (p.x[k] < self.domain.lx) & (p.y[k] >= lo) & (p.y[k] <= hi);
+        finite & slow & (inside | !self.mobility.moves(p.kind[k]))
+    }
+
+    /// What is wrong with slot `k` for [`Self::check_health`], if anything.
+    fn problem(&self, k: usize) -> Option<String> {
+        let p = &self.particles;
+        for (name, v) in [("x", p.x[k]), ("y", p.y[k]), ("vx", p.vx[k]), ("vy", p.vy[k]), ("c_s", p.c_s[k]), ("c_b", p.c_b[k])]
+        {
+            if !v.is_finite() {
+                return Some(format!("{name} = {v} is not finite"));
             }
         }
-        Ok(())
+        let runaway = self.runaway_speed();
+        let speed2 = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k];
+        if speed2 > runaway * runaway {
+            return Some(format!("speed {:.3} exceeds the runaway limit {runaway:.1}", speed2.sqrt()));
+        }
+        if !self.mobility.moves(p.kind[k]) {
+            return None;
+        }
+        if p.x[k] < 0.0 || p.x[k] >= self.domain.lx {
+            return Some(format!("x = {} left the box [0, {})", p.x[k], self.domain.lx));
+        }
+        let (lo, hi) = self.allowed_y(k);
+        if p.y[k] < lo || p.y[k] > hi {
+            return Some(format!("y = {} escaped [{lo}, {hi}]", p.y[k]));
+        }
+        None
     }
 
     /// One time step (see ARCHITECTURE.md for the order of operations).
     pub fn advance(&mut self) {
         let dt = self.config.dpd.dt;
         let lambda = self.config.dpd.verlet_lambda;
-        // 1. Positions and predicted velocities (Groot-Warren).
-        integrate::predict(&mut self.particles, (&mut self.pred_vx, &mut self.pred_vy), self.mobility, dt, lambda);
-        // 2. Periodic wrap, inlet, wall reflection.
-        self.budget.substrate_inflow += apply_boundaries(
-            &mut self.particles,
-            (&mut self.pred_vx, &mut self.pred_vy),
-            self.mobility,
-            self.domain.lx,
-            self.domain.ly,
-            self.walls.as_ref(),
-            self.inlet.as_ref(),
-        );
+        let mobility = self.mobility;
+        let (lx, ly) = (self.domain.lx, self.domain.ly);
+        let (walls, inlet) = (self.walls.as_ref(), self.inlet.as_ref());
+        let (pairs, domain) = (&self.pairs, &self.domain);
+        // 1-2. Per chunk of particles, in parallel: positions and predicted velocities
+        // (Groot-Warren); periodic wrap, inlet and wall reflection; the displacements since the
+        // pair-list build.
+        let len = chunk_len(self.particles.len());
+        let (inflow, drift) = self
+            .particles
+            .par_chunks(len)
+            .zip(self.pred_vx.par_chunks_mut(len))
+            .zip(self.pred_vy.par_chunks_mut(len))
+            .map(|((mut c, px), py)| {
+                integrate::predict(&mut c, (&mut *px, &mut *py), mobility, dt, lambda);
+                let inflow = apply_boundaries(&mut c, (px, py), mobility, lx, ly, walls, inlet);
+                (inflow, pairs.drift(c.x, c.y, c.offset, domain))
+            })
+            .reduce(|| (0, Drift::EMPTY), |a, b| (a.0 + b.0, a.1.union(b.1)));
+        self.budget.substrate_inflow += from_fine(inflow);
         self.step += 1;
         // 3. Cell list, pair forces and substrate exchange rates at the new positions.
-        self.compute_forces();
-        // 4. Velocities.
-        integrate::correct(&mut self.particles, self.mobility, dt);
+        self.compute_forces(drift);
+        // 4. Velocities, per chunk in parallel.
+        self.particles.par_chunks(len).for_each(|mut c| integrate::correct(&mut c, mobility, dt));
         // 5. Substrate exchange, Monod uptake, growth and spreading.
         if self.exchange.is_some() {
             self.transport_and_react(dt);
@@ -371,7 +427,7 @@ impl Simulation {
             self.inoculated = true;
         }
         // 7. Occasional re-sort of storage by cell, for memory locality only.
-        if self.step % self.config.run.resort_interval == 0 {
+        if self.step.is_multiple_of(self.config.run.resort_interval) {
             self.resort();
         }
     }
@@ -380,7 +436,7 @@ impl Simulation {
     /// change (Eqs. 19-20) act. Used by validation cases on frozen configurations.
     pub fn advance_frozen(&mut self) {
         self.step += 1;
-        self.compute_forces();
+        self.compute_forces(self.drift());
         self.transport_and_react(self.config.dpd.dt);
     }
 
@@ -438,7 +494,7 @@ impl Simulation {
                 count += 1;
             }
         }
-        self.compute_forces();
+        self.compute_forces(self.drift());
         count
     }
 
@@ -494,6 +550,7 @@ fn settings_for<'a>(
         step,
         inv_sqrt_dt: 1.0 / config.dpd.dt.sqrt(),
         exchange,
+        body_force: [0.0; ParticleKind::COUNT],
         exchange_across_x: config.geometry.kind == BoxKind::Periodic,
     }
 }

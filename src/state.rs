@@ -1,4 +1,7 @@
-//! Particle state as a struct of arrays, with stable ids apart from storage order.
+//! Particle state as a struct of arrays, with stable ids apart from storage order, and its
+//! views in contiguous chunks for the per-particle phases of a step.
+
+use rayon::prelude::*;
 
 /// The phase a particle represents (Sec. II.B): liquid, biofilm or substratum.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -109,6 +112,101 @@ impl Particles {
             slot[id as usize] = k;
         }
         slot
+    }
+}
+
+/// Particles below which a per-particle phase runs as one chunk on the calling thread: there a
+/// fork-join would cost more than the work.
+const SERIAL_BELOW: usize = 2_048;
+
+/// Length of the chunks that a per-particle phase over `n` particles is cut into: one chunk per
+/// rayon thread (the phases cost the same per particle), or one chunk for small systems. A
+/// per-particle update gives the same bits for any chunking, and every reduction over chunks is
+/// exact (integer and fixed-point sums, minima, maxima), so results never depend on it.
+pub fn chunk_len(n: usize) -> usize {
+    let threads = rayon::current_num_threads();
+    if threads == 1 || n < SERIAL_BELOW { n.max(1) } else { n.div_ceil(threads) }
+}
+
+/// The particles of a contiguous range of slots: every array of [`Particles`] as a slice (ids
+/// and kinds read-only), for the per-particle phases.
+#[derive(Debug)]
+pub struct Chunk<'a> {
+    /// First slot of the range.
+    pub offset: usize,
+    /// See [`Particles`] for each array and its units.
+    pub id: &'a [u32],
+    pub kind: &'a [ParticleKind],
+    pub x: &'a mut [f64],
+    pub y: &'a mut [f64],
+    pub vx: &'a mut [f64],
+    pub vy: &'a mut [f64],
+    pub fx: &'a mut [f64],
+    pub fy: &'a mut [f64],
+    pub c_s: &'a mut [f64],
+    pub c_b: &'a mut [f64],
+}
+
+impl Chunk<'_> {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+
+    /// Whether the chunk holds no particles.
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+}
+
+impl Particles {
+    /// All particles as one chunk.
+    pub fn whole(&mut self) -> Chunk<'_> {
+        Chunk {
+            offset: 0,
+            id: &self.id,
+            kind: &self.kind,
+            x: &mut self.x,
+            y: &mut self.y,
+            vx: &mut self.vx,
+            vy: &mut self.vy,
+            fx: &mut self.fx,
+            fy: &mut self.fy,
+            c_s: &mut self.c_s,
+            c_b: &mut self.c_b,
+        }
+    }
+
+    /// The particles in consecutive chunks of `len` slots (the last may be shorter), as a
+    /// parallel iterator.
+    pub fn par_chunks(&mut self, len: usize) -> impl IndexedParallelIterator<Item = Chunk<'_>> {
+        (
+            self.id.par_chunks(len),
+            self.kind.par_chunks(len),
+            self.x.par_chunks_mut(len),
+            self.y.par_chunks_mut(len),
+            self.vx.par_chunks_mut(len),
+            self.vy.par_chunks_mut(len),
+            self.fx.par_chunks_mut(len),
+            self.fy.par_chunks_mut(len),
+            self.c_s.par_chunks_mut(len),
+            self.c_b.par_chunks_mut(len),
+        )
+            .into_par_iter()
+            .enumerate()
+            .map(move |(c, (id, kind, x, y, vx, vy, fx, fy, c_s, c_b))| Chunk {
+                offset: c * len,
+                id,
+                kind,
+                x,
+                y,
+                vx,
+                vy,
+                fx,
+                fy,
+                c_s,
+                c_b,
+            })
     }
 }
 

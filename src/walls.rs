@@ -9,7 +9,8 @@
 
 use crate::config::WallRule;
 use crate::forces::Mobility;
-use crate::state::{ParticleKind, Particles};
+use crate::fixed::to_fine;
+use crate::state::{Chunk, ParticleKind};
 
 /// Where the channel's wall surfaces are, or none for a periodic box.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -47,35 +48,37 @@ fn reflect(y: &mut f64, v: (&mut f64, &mut f64), pv: (&mut f64, &mut f64), walls
     true
 }
 
-/// Applies the boundaries to every mobile particle after it moved: periodic wrap in x (and in y
-/// for a periodic box of height `ly` starting at y = 0), wall reflection in a channel, and the
-/// inlet: fluid that leaves through the outlet (x >= length) re-enters at x = 0 with the inlet
-/// concentration. Returns the substrate added by the inlet (the sum of c_in - c_s over re-entering
-/// particles, dimensionless).
+/// Applies the boundaries to every mobile particle of `p` after it moved: periodic wrap in x
+/// (and in y for a periodic box of height `ly` starting at y = 0), wall reflection in a channel,
+/// and the inlet: fluid that leaves through the outlet (x >= length) re-enters at x = 0 with the
+/// inlet concentration. `pred` are the chunk's predicted velocities [r_c / time]. Returns the
+/// substrate added by the inlet (the sum of c_in - c_s over re-entering particles,
+/// dimensionless) in the fine fixed point of [`crate::fixed::to_fine`], whose sums over chunks
+/// are exact.
 #[allow(clippy::too_many_arguments)]
 pub fn apply_boundaries(
-    p: &mut Particles,
+    p: &mut Chunk,
     pred: (&mut [f64], &mut [f64]),
     mobility: Mobility,
     lx: f64,
     ly: f64,
     walls: Option<&Walls>,
     inlet: Option<&Inlet>,
-) -> f64 {
+) -> i128 {
     let (px, py) = pred;
-    let mut inflow = 0.0;
+    assert!(px.len() == p.len() && py.len() == p.len(), "predicted velocities for another chunk");
+    let mut inflow = 0;
     for k in 0..p.len() {
         if !mobility.moves(p.kind[k]) {
             continue;
         }
         if p.x[k] >= lx {
             p.x[k] -= lx;
-            if let Some(inlet) = inlet {
-                if p.kind[k] == ParticleKind::Fluid {
-                    inflow += inlet.concentration - p.c_s[k];
+            if let Some(inlet) = inlet
+                && p.kind[k] == ParticleKind::Fluid {
+                    inflow += to_fine(inlet.concentration - p.c_s[k]);
                     p.c_s[k] = inlet.concentration;
                 }
-            }
         } else if p.x[k] < 0.0 {
             p.x[k] += lx;
             if p.x[k] >= lx {

@@ -26,7 +26,7 @@ fn poiseuille_coarse_fields() {
     let mut acc = FieldAccumulator::new(&sim.domain, 2, 4);
     for _ in 0..300 {
         sim.advance();
-        if sim.step % 10 == 0 {
+        if sim.step.is_multiple_of(10) {
             acc.sample(&sim.particles);
         }
     }
@@ -46,11 +46,11 @@ fn fig2_growth_data() {
     let mut acc = FieldAccumulator::new(&sim.domain, 3, 2);
     for _ in 0..600 {
         sim.advance();
-        if sim.step % 100 == 0 {
+        if sim.step.is_multiple_of(100) {
             let o = Observables::measure(&sim);
             rows.push_str(&format!("{} {} {:.3} {:.2}\n", o.step, o.biofilm_count, o.biomass_total, o.substrate_total));
         }
-        if sim.step > 500 && sim.step % 10 == 0 {
+        if sim.step > 500 && sim.step.is_multiple_of(10) {
             acc.sample(&sim.particles);
         }
     }
@@ -72,11 +72,11 @@ fn figure_data(name: &str) -> String {
     let mut fine = FieldAccumulator::new(&sim.domain, 12, 8);
     for _ in 0..800 {
         sim.advance();
-        if sim.step % 10 == 0 {
+        if sim.step.is_multiple_of(10) {
             acc.sample(&sim.particles);
             fine.sample(&sim.particles);
         }
-        if sim.step % 200 == 0 {
+        if sim.step.is_multiple_of(200) {
             let m = Morphology::measure(sim.time(), &sim.particles, &sim.cells(), &sim.domain, &fine.mean(), 12, 4.0);
             rows.push_str(&m.csv_row());
             rows.push('\n');

@@ -47,7 +47,7 @@ fn series(sim: &mut Simulation, time: f64, every: u64, mut f: impl FnMut(&Simula
     let mut out = Vec::with_capacity((steps / every) as usize);
     for _ in 0..steps {
         sim.advance();
-        if sim.step % every == 0 {
+        if sim.step.is_multiple_of(every) {
             out.push(f(sim));
         }
     }
