@@ -124,6 +124,9 @@ impl Simulation {
         sim.step = step;
         sim.budget = budget;
         sim.inoculated = inoculated;
+        if inoculated {
+            sim.cells.build(&sim.particles.x, &sim.particles.y);
+        }
         sim
     }
 
@@ -425,6 +428,8 @@ impl Simulation {
                 !self.mobility.biofilm_moves,
             );
             self.inoculated = true;
+            // From now on the cell list is kept current (spreading and `cells` use it).
+            self.cells.build(&self.particles.x, &self.particles.y);
         }
         // 7. Occasional re-sort of storage by cell, for memory locality only.
         if self.step.is_multiple_of(self.config.run.resort_interval) {
@@ -508,8 +513,9 @@ impl Simulation {
         self.sort_scratch.order = order;
     }
 
-    /// Permutes storage by `order` (new slot k holds old slot order[k]) and rebuilds the cell
-    /// list; used by `resort` and by the tests of storage-order independence.
+    /// Permutes storage by `order` (new slot k holds old slot order[k]) and, once the biofilm is
+    /// inoculated, rebuilds the cell list (before, [`Self::cells`] builds its own); used by
+    /// `resort` and by the tests of storage-order independence.
     pub fn permute_storage(&mut self, order: &[u32]) {
         self.particles.permute(order, &mut self.sort_scratch);
         self.pairs.invalidate();
@@ -519,7 +525,9 @@ impl Simulation {
             tmp.extend(order.iter().map(|&k| v[k as usize]));
             v.copy_from_slice(tmp);
         }
-        self.cells.build(&self.particles.x, &self.particles.y);
+        if self.inoculated {
+            self.cells.build(&self.particles.x, &self.particles.y);
+        }
     }
 }
 
