@@ -19,7 +19,6 @@ use crate::neighbours::{PairList, Segment};
 use crate::rng::{LANES, Stream, pair_words, pair_words_lanes, unit_variance};
 use crate::state::{ParticleKind, Particles, chunk_len};
 use crate::substrate::{ExchangeParams, exchange_pair};
-use rayon::prelude::*;
 
 /// Word of the pair's Philox block used for the random force of Eq. (18).
 const WORD_FORCE: usize = 0;
@@ -461,11 +460,7 @@ pub fn pair_pass(
         let run = |(sums, list): (&mut WorkerSums, &Segment)| {
             run_worker_dispatch(sums, Job { list, domain, p, vel, s: settings })
         };
-        if segments.len() == 1 {
-            run((&mut work.workers[0], &segments[0]));
-        } else {
-            work.workers.par_iter_mut().zip(segments.par_iter()).for_each(run);
-        }
+        crate::team::for_each(work.workers.iter_mut().zip(segments.iter()), run);
     }
     // The per-thread sums added slot by slot, in parallel chunks, plus the body force.
     let workers = &work.workers;
@@ -474,19 +469,17 @@ pub fn pair_pass(
     };
     let len = chunk_len(n);
     let body_force = settings.body_force;
-    (p.fx.par_chunks_mut(len), p.fy.par_chunks_mut(len), p.kind.par_chunks(len), rate.par_chunks_mut(len))
-        .into_par_iter()
-        .enumerate()
-        .for_each(|(c, (fx, fy, kind, rate))| {
-            for q in 0..fx.len() {
-                let k = c * len + q;
-                fx[q] = sum(k, |w| &w.fx) + body_force[kind[q] as usize];
-                fy[q] = sum(k, |w| &w.fy);
-                if substrate {
-                    rate[q] = sum(k, |w| &w.dc);
-                }
+    let chunks = p.fx.chunks_mut(len).zip(p.fy.chunks_mut(len)).zip(p.kind.chunks(len)).zip(rate.chunks_mut(len));
+    crate::team::for_each(chunks.enumerate(), |(c, (((fx, fy), kind), rate))| {
+        for q in 0..fx.len() {
+            let k = c * len + q;
+            fx[q] = sum(k, |w| &w.fx) + body_force[kind[q] as usize];
+            fy[q] = sum(k, |w| &w.fy);
+            if substrate {
+                rate[q] = sum(k, |w| &w.dc);
             }
-        });
+        }
+    });
 }
 
 /// Pair forces by brute force over all pairs, in plain floating point, with the same kernel and

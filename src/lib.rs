@@ -32,5 +32,6 @@ pub mod simd;
 pub mod state;
 pub mod substrate;
 pub mod sweep;
+pub mod team;
 pub mod validation;
 pub mod walls;

@@ -151,7 +151,9 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
             debug_assert!(config.is_none());
             set_threads(threads)?;
             // On a pool worker, as for a fresh run (see below).
-            let summary = rayon::scope(|_| resume(&dir, &set, Progress::Auto).map_err(|e| e.to_string()))?;
+            let summary = rayon::scope(|_| {
+                resume(&dir, &set, Progress::Auto, rayon::current_num_threads()).map_err(|e| e.to_string())
+            })?;
             let text = std::fs::read_to_string(dir.join("config.toml")).map_err(|e| e.to_string())?;
             let c = Config::from_toml(&text, "config.toml").map_err(|e| e.to_string())?;
             if c.output.particles {
@@ -173,7 +175,9 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(stem));
             // The run loop goes on a worker of the pool, so that each parallel phase of a step is
             // shared between that worker and the others without a hand-off from the main thread.
-            let summary = rayon::scope(|_| run(&c, &out, Progress::Auto).map_err(|e| e.to_string()))?;
+            let summary = rayon::scope(|_| {
+                run(&c, &out, Progress::Auto, rayon::current_num_threads()).map_err(|e| e.to_string())
+            })?;
             if c.output.particles {
                 let panels = render_run(&out, &panel_steps(&c), 1200)?;
                 println!("rendered {} panels into {}", panels.len(), out.join("panels").display());

@@ -13,7 +13,6 @@
 
 use std::ops::Range;
 
-use rayon::prelude::*;
 
 use crate::cells::{CellList, Domain, min_image};
 use crate::state::{ParticleKind, chunk_len};
@@ -397,17 +396,13 @@ impl PairList {
         sorted.wall.clear();
         sorted.wall.extend(order.iter().map(|&k| (kind[k as usize] == ParticleKind::Wall) as u32));
         let rows = self.cells.rows();
-        let parts = rayon::current_num_threads().clamp(1, rows);
+        let parts = crate::team::threads().clamp(1, rows);
         self.segments.resize_with(parts, Segment::default);
         for (w, segment) in self.segments.iter_mut().enumerate() {
             segment.rows = (w * rows / parts)..((w + 1) * rows / parts);
         }
         let (cells, sorted) = (&self.cells, &self.sorted);
-        if parts == 1 {
-            self.segments[0].build(cells, sorted, domain);
-        } else {
-            self.segments.par_iter_mut().for_each(|segment| segment.build(cells, sorted, domain));
-        }
+        crate::team::for_each(self.segments.iter_mut(), |segment| segment.build(cells, sorted, domain));
         self.x_ref.clear();
         self.x_ref.extend_from_slice(x);
         self.y_ref.clear();
@@ -460,14 +455,18 @@ impl PairList {
             return false;
         }
         let len = chunk_len(x.len());
-        (x.par_chunks(len), y.par_chunks(len), self.x_ref.par_chunks(len), self.y_ref.par_chunks(len)).into_par_iter().any(
-            |(x, y, x_ref, y_ref)| {
+        let chunks = x.chunks(len).zip(y.chunks(len)).zip(self.x_ref.chunks(len)).zip(self.y_ref.chunks(len));
+        crate::team::map_reduce(
+            chunks,
+            |(((x, y), x_ref), y_ref)| {
                 (0..x.len()).any(|k| {
                     let (dx, dy) = (domain.image_x(x[k] - x_ref[k]), domain.image_y(y[k] - y_ref[k]));
                     let (ux, uy) = (dx - centre.0, dy - centre.1);
                     ux * ux + uy * uy >= limit2
                 })
             },
+            || false,
+            |a, b| a | b,
         )
     }
 }

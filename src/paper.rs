@@ -69,7 +69,7 @@ pub fn run_all(out: &Path, presets: &[&str], seeds: u64, scale: f64, width_px: u
         .map(|(name, seed)| {
             let config = figure_config(name, *seed, scale);
             let dir = out.join(name).join(format!("seed{seed}"));
-            let summary = run(&config, &dir, Progress::Quiet).map_err(|e| format!("{name} seed {seed}: {e}"))?;
+            let summary = run(&config, &dir, Progress::Quiet, 1).map_err(|e| format!("{name} seed {seed}: {e}"))?;
             if *seed == 1 {
                 render_run(&dir, &panel_steps(&config), width_px)?;
             }

@@ -61,18 +61,33 @@ pub fn step_file(step: u64) -> String {
 /// Runs `config` and writes `out/config.toml`, `out/observables.csv`, `out/fields/<step>.csv`,
 /// `out/particles/<step>.csv` and `out/checkpoint.json` (at every output). The configuration is
 /// validated before anything is written.
-pub fn run(config: &Config, out: &Path, progress: Progress) -> Result<RunSummary, Box<dyn std::error::Error>> {
+/// The steps run on a [`crate::team`] of `threads` threads (the caller's among them): the
+/// rayon pool's size for a single run, 1 for runs that are themselves jobs of a parallel batch.
+pub fn run(
+    config: &Config,
+    out: &Path,
+    progress: Progress,
+    threads: usize,
+) -> Result<RunSummary, Box<dyn std::error::Error>> {
     config.validate()?;
-    let sim = Simulation::new(config)?;
-    let first = Observables::measure(&sim).csv_row();
-    crate::formats::reset_series(out)?;
-    drive(sim, vec![first], FragmentTracker::default(), Vec::new(), out, progress)
+    crate::team::with_team(threads, || {
+        let sim = Simulation::new(config)?;
+        let first = Observables::measure(&sim).csv_row();
+        crate::formats::reset_series(out)?;
+        drive(sim, vec![first], FragmentTracker::default(), Vec::new(), out, progress)
+    })
 }
 
 /// Continues the run in `out` from its checkpoint, with `overrides` (only `run.duration` and
 /// `output.*` may change), to the end of the (possibly extended) run. N + M steps with a resume
-/// at N are bit-identical to N + M steps straight.
-pub fn resume(out: &Path, overrides: &[String], progress: Progress) -> Result<RunSummary, Box<dyn std::error::Error>> {
+/// at N are bit-identical to N + M steps straight. The steps run on a [`crate::team`] of
+/// `threads` threads as in [`run`].
+pub fn resume(
+    out: &Path,
+    overrides: &[String],
+    progress: Progress,
+    threads: usize,
+) -> Result<RunSummary, Box<dyn std::error::Error>> {
     let text = std::fs::read_to_string(out.join("checkpoint.json"))
         .map_err(|e| format!("cannot resume {}: no checkpoint.json ({e})", out.display()))?;
     let checkpoint: Checkpoint = serde_json::from_str(&text)
@@ -80,7 +95,9 @@ pub fn resume(out: &Path, overrides: &[String], progress: Progress) -> Result<Ru
     let stored = Config::from_toml(&checkpoint.config, "checkpoint")?;
     let config = stored.with_overrides(overrides)?;
     let sim = checkpoint.restore(&config)?;
-    drive(sim, checkpoint.observables, checkpoint.fragments, checkpoint.morphology, out, progress)
+    crate::team::with_team(threads, || {
+        drive(sim, checkpoint.observables, checkpoint.fragments, checkpoint.morphology, out, progress)
+    })
 }
 
 /// Advances `sim` to the end of its run, writing outputs, observables and checkpoints.

@@ -16,7 +16,7 @@ use crate::substrate::{ExchangeParams, monod_uptake};
 use crate::walls::{Inlet, Walls, apply_boundaries};
 use rand::RngExt;
 use rand_distr::{Distribution, Normal};
-use rayon::prelude::*;
+use crate::team;
 
 /// Running totals of the substrate and biomass budgets (dimensionless amounts: sums of c_s or c_b
 /// over particles).
@@ -307,14 +307,16 @@ impl Simulation {
     pub fn check_health(&self) -> Result<(), String> {
         let n = self.particles.len();
         let len = chunk_len(n);
-        let first_bad = (0..n.div_ceil(len))
-            .into_par_iter()
-            .filter_map(|c| {
+        let first_bad = team::map_reduce(
+            0..n.div_ceil(len),
+            |c| {
                 let slots = c * len..((c + 1) * len).min(n);
                 let healthy = slots.clone().fold(true, |ok, k| ok & self.healthy(k));
                 if healthy { None } else { slots.into_iter().find(|&k| self.problem(k).is_some()) }
-            })
-            .min();
+            },
+            || None,
+            |a: Option<usize>, b| a.or(b),
+        );
         match first_bad.and_then(|k| self.problem(k).map(|what| (k, what))) {
             Some((k, what)) => {
                 Err(format!("blow-up at step {}: particle id {}: {what}", self.step, self.particles.id[k]))
@@ -395,23 +397,23 @@ impl Simulation {
         // (Groot-Warren); periodic wrap, inlet and wall reflection; the displacements since the
         // pair-list build.
         let len = chunk_len(self.particles.len());
-        let (inflow, drift) = self
-            .particles
-            .par_chunks(len)
-            .zip(self.pred_vx.par_chunks_mut(len))
-            .zip(self.pred_vy.par_chunks_mut(len))
-            .map(|((mut c, px), py)| {
+        let chunks = self.particles.chunks(len).zip(self.pred_vx.chunks_mut(len)).zip(self.pred_vy.chunks_mut(len));
+        let (inflow, drift) = team::map_reduce(
+            chunks,
+            |((mut c, px), py)| {
                 integrate::predict(&mut c, (&mut *px, &mut *py), mobility, dt, lambda);
                 let inflow = apply_boundaries(&mut c, (px, py), mobility, lx, ly, walls, inlet);
                 (inflow, pairs.drift(c.x, c.y, c.offset, domain))
-            })
-            .reduce(|| (0, Drift::EMPTY), |a, b| (a.0 + b.0, a.1.union(b.1)));
+            },
+            || (0, Drift::EMPTY),
+            |a, b| (a.0 + b.0, a.1.union(b.1)),
+        );
         self.budget.substrate_inflow += from_fine(inflow);
         self.step += 1;
         // 3. Cell list, pair forces and substrate exchange rates at the new positions.
         self.compute_forces(drift);
         // 4. Velocities, per chunk in parallel.
-        self.particles.par_chunks(len).for_each(|mut c| integrate::correct(&mut c, mobility, dt));
+        team::for_each(self.particles.chunks(len), |mut c| integrate::correct(&mut c, mobility, dt));
         // 5. Substrate exchange, Monod uptake, growth and spreading.
         if self.exchange.is_some() {
             self.transport_and_react(dt);

@@ -1,7 +1,6 @@
 //! Particle state as a struct of arrays, with stable ids apart from storage order, and its
 //! views in contiguous chunks for the per-particle phases of a step.
 
-use rayon::prelude::*;
 
 /// The phase a particle represents (Sec. II.B): liquid, biofilm or substratum.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -120,11 +119,12 @@ impl Particles {
 const SERIAL_BELOW: usize = 2_048;
 
 /// Length of the chunks that a per-particle phase over `n` particles is cut into: one chunk per
-/// rayon thread (the phases cost the same per particle), or one chunk for small systems. A
+/// thread ([`crate::team::threads`]; the phases cost the same per particle), or one chunk for
+/// small systems. A
 /// per-particle update gives the same bits for any chunking, and every reduction over chunks is
 /// exact (integer and fixed-point sums, minima, maxima), so results never depend on it.
 pub fn chunk_len(n: usize) -> usize {
-    let threads = rayon::current_num_threads();
+    let threads = crate::team::threads();
     if threads == 1 || n < SERIAL_BELOW { n.max(1) } else { n.div_ceil(threads) }
 }
 
@@ -147,7 +147,36 @@ pub struct Chunk<'a> {
     pub c_b: &'a mut [f64],
 }
 
-impl Chunk<'_> {
+impl<'a> Chunk<'a> {
+    /// The first `mid` particles and the rest.
+    pub fn split_at(self, mid: usize) -> (Chunk<'a>, Chunk<'a>) {
+        let (id, id_rest) = self.id.split_at(mid);
+        let (kind, kind_rest) = self.kind.split_at(mid);
+        let (x, x_rest) = self.x.split_at_mut(mid);
+        let (y, y_rest) = self.y.split_at_mut(mid);
+        let (vx, vx_rest) = self.vx.split_at_mut(mid);
+        let (vy, vy_rest) = self.vy.split_at_mut(mid);
+        let (fx, fx_rest) = self.fx.split_at_mut(mid);
+        let (fy, fy_rest) = self.fy.split_at_mut(mid);
+        let (c_s, c_s_rest) = self.c_s.split_at_mut(mid);
+        let (c_b, c_b_rest) = self.c_b.split_at_mut(mid);
+        let head = Chunk { offset: self.offset, id, kind, x, y, vx, vy, fx, fy, c_s, c_b };
+        let tail = Chunk {
+            offset: self.offset + mid,
+            id: id_rest,
+            kind: kind_rest,
+            x: x_rest,
+            y: y_rest,
+            vx: vx_rest,
+            vy: vy_rest,
+            fx: fx_rest,
+            fy: fy_rest,
+            c_s: c_s_rest,
+            c_b: c_b_rest,
+        };
+        (head, tail)
+    }
+
     /// Number of particles.
     pub fn len(&self) -> usize {
         self.id.len()
@@ -177,36 +206,17 @@ impl Particles {
         }
     }
 
-    /// The particles in consecutive chunks of `len` slots (the last may be shorter), as a
-    /// parallel iterator.
-    pub fn par_chunks(&mut self, len: usize) -> impl IndexedParallelIterator<Item = Chunk<'_>> {
-        (
-            self.id.par_chunks(len),
-            self.kind.par_chunks(len),
-            self.x.par_chunks_mut(len),
-            self.y.par_chunks_mut(len),
-            self.vx.par_chunks_mut(len),
-            self.vy.par_chunks_mut(len),
-            self.fx.par_chunks_mut(len),
-            self.fy.par_chunks_mut(len),
-            self.c_s.par_chunks_mut(len),
-            self.c_b.par_chunks_mut(len),
-        )
-            .into_par_iter()
-            .enumerate()
-            .map(move |(c, (id, kind, x, y, vx, vy, fx, fy, c_s, c_b))| Chunk {
-                offset: c * len,
-                id,
-                kind,
-                x,
-                y,
-                vx,
-                vy,
-                fx,
-                fy,
-                c_s,
-                c_b,
-            })
+    /// The particles in consecutive chunks of `len` >= 1 slots (the last may be shorter).
+    pub fn chunks(&mut self, len: usize) -> impl Iterator<Item = Chunk<'_>> {
+        assert!(len >= 1, "chunks of at least one particle");
+        let mut rest = Some(self.whole());
+        std::iter::from_fn(move || {
+            let chunk = rest.take().filter(|c| !c.is_empty())?;
+            let mid = len.min(chunk.len());
+            let (head, tail) = chunk.split_at(mid);
+            rest = Some(tail);
+            Some(head)
+        })
     }
 }
 

@@ -86,7 +86,7 @@ pub fn sweep(base: &Config, axes: &[Axis], seeds: u64, out: &Path) -> Result<Pat
     let points: Vec<Result<Point, String>> = jobs
         .par_iter()
         .map(|(combo, config, dir)| {
-            run(config, dir, Progress::Quiet).map_err(|e| format!("{}: {e}", dir.display()))?;
+            run(config, dir, Progress::Quiet, 1).map_err(|e| format!("{}: {e}", dir.display()))?;
             let text = std::fs::read_to_string(dir.join("morphology.csv"))
                 .map_err(|e| format!("{}: no morphology.csv ({e}); sweeps need biofilm.enabled", dir.display()))?;
             let mut lines = text.lines();

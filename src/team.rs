@@ -1,0 +1,297 @@
+//! A team of threads for the parallel phases of a time step: one task per thread, threads that
+//! stay awake between phases.
+//!
+//! A step has five or six short parallel phases (tens of microseconds each in the paper channel).
+//! Between them rayon's idle workers yield and then sleep, and waking a sleeping worker cost
+//! 15-20 microseconds per phase on the development VM (measured with a join after a 14
+//! microsecond serial gap), a fifth of a two-thread step. A [`Team`] keeps its helpers spinning
+//! for [`SPIN`] after each task and parks them only after that, so a phase starts within a
+//! fraction of a microsecond. The run driver installs one for its step loop ([`with_team`]);
+//! elsewhere (tests, validation, benchmarks) [`for_each`] and [`map_reduce`] run on rayon. The
+//! split of the work is the same in both cases (one item per thread), and results do not depend
+//! on which thread runs which item.
+
+use std::cell::RefCell;
+use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::{JoinHandle, Thread};
+use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
+
+/// How long a helper spins for the next task before it parks.
+const SPIN: Duration = Duration::from_micros(200);
+
+/// Largest team (items per phase).
+pub const MAX_THREADS: usize = 64;
+
+/// The task of the current phase, lifetime erased (see [`Team::run`]).
+type Task = *const (dyn Fn(usize) + Sync + 'static);
+
+/// What the calling thread and the helpers share.
+struct Shared {
+    /// The current task; written before `epoch` is advanced, read after it is seen.
+    task: Mutex<Option<SendTask>>,
+    /// Advanced once per task.
+    epoch: AtomicU64,
+    /// Helpers that have not finished the current task.
+    pending: AtomicUsize,
+    /// Whether a helper's task panicked.
+    panicked: AtomicBool,
+    /// Whether the helpers should exit.
+    stop: AtomicBool,
+    /// Per helper: whether it is about to park (so the caller must unpark it).
+    parking: Vec<AtomicBool>,
+}
+
+/// A task pointer that may cross threads: the task is `Sync`, and [`Team::run`] keeps it alive
+/// until every helper is done with it.
+#[derive(Clone, Copy)]
+struct SendTask(Task);
+// SAFETY: the pointee is `Sync` and outlives every use (see `Team::run`).
+unsafe impl Send for SendTask {}
+
+/// A fixed team of threads: the calling thread is member 0, helpers are members 1..size.
+pub struct Team {
+    shared: Arc<Shared>,
+    helpers: Vec<(Thread, JoinHandle<()>)>,
+    /// Whether a task is running (a nested `run` executes its items on the calling thread).
+    busy: AtomicBool,
+}
+
+impl Team {
+    /// A team of `size` >= 1 threads (the caller and `size - 1` helpers).
+    pub fn new(size: usize) -> Team {
+        assert!((1..=MAX_THREADS).contains(&size), "team size {size} outside 1..={MAX_THREADS}");
+        let shared = Arc::new(Shared {
+            task: Mutex::new(None),
+            epoch: AtomicU64::new(0),
+            pending: AtomicUsize::new(0),
+            panicked: AtomicBool::new(false),
+            stop: AtomicBool::new(false),
+            parking: (1..size).map(|_| AtomicBool::new(false)).collect(),
+        });
+        let helpers = (1..size)
+            .map(|member| {
+                let shared = Arc::clone(&shared);
+                let handle = std::thread::Builder::new()
+                    .name(format!("team-{member}"))
+                    .spawn(move || helper(&shared, member))
+                    .expect("spawn a team thread");
+                (handle.thread().clone(), handle)
+            })
+            .collect();
+        Team { shared, helpers, busy: AtomicBool::new(false) }
+    }
+
+    /// Number of members.
+    pub fn size(&self) -> usize {
+        self.helpers.len() + 1
+    }
+
+    /// Runs `task(member)` for every member, member 0 on the calling thread, and returns when all
+    /// are done. A panic in any member is raised here after all have finished.
+    pub fn run(&self, task: &(dyn Fn(usize) + Sync)) {
+        if self.helpers.is_empty() || self.busy.swap(true, Ordering::Acquire) {
+            // One member, or a task started from inside a task: every member's part here.
+            (0..self.size()).for_each(task);
+            return;
+        }
+        // SAFETY: the lifetime is erased only while this call waits for every helper to finish
+        // the task (`pending` reaches 0 below, also when a task panics), so no helper uses the
+        // pointer after `task` is gone.
+        let erased: Task = unsafe { std::mem::transmute::<&(dyn Fn(usize) + Sync), Task>(task) };
+        let shared = &*self.shared;
+        *shared.task.lock().expect("task slot") = Some(SendTask(erased));
+        shared.pending.store(self.helpers.len(), Ordering::SeqCst);
+        shared.epoch.fetch_add(1, Ordering::SeqCst);
+        for (k, (thread, _)) in self.helpers.iter().enumerate() {
+            if shared.parking[k].load(Ordering::SeqCst) {
+                thread.unpark();
+            }
+        }
+        let mine = catch_unwind(AssertUnwindSafe(|| task(0)));
+        // Spin for the helpers; yield the core after a while, in case a helper is waiting for
+        // one (more runnable threads than cores).
+        let waiting = Instant::now();
+        while shared.pending.load(Ordering::Acquire) != 0 {
+            if waiting.elapsed() < SPIN {
+                std::hint::spin_loop();
+            } else {
+                std::thread::yield_now();
+            }
+        }
+        *shared.task.lock().expect("task slot") = None;
+        self.busy.store(false, Ordering::Release);
+        if let Err(payload) = mine {
+            resume_unwind(payload);
+        }
+        if shared.panicked.swap(false, Ordering::SeqCst) {
+            panic!("a team thread panicked (its message is above)");
+        }
+    }
+}
+
+impl Drop for Team {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::SeqCst);
+        for (thread, _) in &self.helpers {
+            thread.unpark();
+        }
+        for (_, handle) in self.helpers.drain(..) {
+            let _ = handle.join();
+        }
+    }
+}
+
+/// The loop of helper `member`: wait for a new task (spinning, then parked), run its part.
+fn helper(shared: &Shared, member: usize) {
+    let mut seen = 0;
+    loop {
+        let mut since = Instant::now();
+        let mut spins = 0u32;
+        loop {
+            let epoch = shared.epoch.load(Ordering::SeqCst);
+            if epoch != seen {
+                seen = epoch;
+                break;
+            }
+            if shared.stop.load(Ordering::SeqCst) {
+                return;
+            }
+            spins = spins.wrapping_add(1);
+            if spins % 1024 != 0 || since.elapsed() < SPIN {
+                std::hint::spin_loop();
+                continue;
+            }
+            // Announce the park, then look again, so that a task posted meanwhile is seen
+            // either here or through the caller's unpark.
+            let flag = &shared.parking[member - 1];
+            flag.store(true, Ordering::SeqCst);
+            if shared.epoch.load(Ordering::SeqCst) == seen && !shared.stop.load(Ordering::SeqCst) {
+                std::thread::park_timeout(Duration::from_millis(10));
+            }
+            flag.store(false, Ordering::SeqCst);
+            since = Instant::now();
+        }
+        let task = shared.task.lock().expect("task slot").expect("a task was posted");
+        // SAFETY: the caller keeps the task alive until `pending` reaches 0 (see `Team::run`).
+        let outcome = catch_unwind(AssertUnwindSafe(|| unsafe { (*task.0)(member) }));
+        if outcome.is_err() {
+            shared.panicked.store(true, Ordering::SeqCst);
+        }
+        shared.pending.fetch_sub(1, Ordering::AcqRel);
+    }
+}
+
+thread_local! {
+    /// The team installed on this thread by [`with_team`].
+    static CURRENT: RefCell<Option<Arc<Team>>> = const { RefCell::new(None) };
+}
+
+/// Runs `body` with a team of `size` threads installed on this thread: the phases it starts
+/// through [`for_each`] and [`map_reduce`] run on the team instead of rayon.
+pub fn with_team<R>(size: usize, body: impl FnOnce() -> R) -> R {
+    let team = Arc::new(Team::new(size.clamp(1, MAX_THREADS)));
+    let previous = CURRENT.with(|c| c.replace(Some(team)));
+    let result = catch_unwind(AssertUnwindSafe(body));
+    CURRENT.with(|c| *c.borrow_mut() = previous);
+    result.unwrap_or_else(|payload| resume_unwind(payload))
+}
+
+/// The team installed on this thread, if any.
+fn current() -> Option<Arc<Team>> {
+    CURRENT.with(|c| c.borrow().clone())
+}
+
+/// Number of parts a parallel phase is split into: the installed team's size, else rayon's
+/// thread count.
+pub fn threads() -> usize {
+    current().map_or_else(rayon::current_num_threads, |t| t.size()).clamp(1, MAX_THREADS)
+}
+
+/// Calls `f` on every item (at most [`MAX_THREADS`]) in parallel, item k on member k of the
+/// installed team, else on rayon.
+pub fn for_each<T: Send>(items: impl Iterator<Item = T>, f: impl Fn(T) + Sync) {
+    map_reduce(items, |item| f(item), || (), |(), ()| ());
+}
+
+/// `f` of every item (at most [`MAX_THREADS`]) in parallel, as [`for_each`], combined with
+/// `combine` in item order starting from `identity()`: the result does not depend on the
+/// thread count when `combine` is exact.
+pub fn map_reduce<T: Send, R: Send>(
+    items: impl Iterator<Item = T>,
+    f: impl Fn(T) -> R + Sync,
+    identity: impl Fn() -> R,
+    combine: impl Fn(R, R) -> R,
+) -> R {
+    let mut inputs: [Mutex<Option<T>>; MAX_THREADS] = std::array::from_fn(|_| Mutex::new(None));
+    let mut count = 0;
+    for item in items {
+        assert!(count < MAX_THREADS, "more than {MAX_THREADS} items in one parallel phase");
+        *inputs[count].get_mut().expect("fresh") = Some(item);
+        count += 1;
+    }
+    let outputs: [Mutex<Option<R>>; MAX_THREADS] = std::array::from_fn(|_| Mutex::new(None));
+    let part = |k: usize| {
+        if k < count {
+            let item = inputs[k].lock().expect("input").take().expect("each item once");
+            *outputs[k].lock().expect("output") = Some(f(item));
+        }
+    };
+    match current() {
+        Some(team) if count > 1 => {
+            // Members beyond the team size would not run: give each member every size-th item.
+            let size = team.size();
+            team.run(&|member| (member..count).step_by(size).for_each(part));
+        }
+        _ if count > 1 => (0..count).into_par_iter().for_each(part),
+        _ => (0..count).for_each(part),
+    }
+    let mut result = identity();
+    for output in outputs.into_iter().take(count) {
+        result = combine(result, output.into_inner().expect("output").expect("every item ran"));
+    }
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_member_runs_once_per_task_and_results_combine_in_item_order() {
+        for size in [1, 2, 3] {
+            with_team(size, || {
+                assert_eq!(threads(), size);
+                for round in 0..200u64 {
+                    let items = (0..5u64).map(|k| k + round);
+                    let joined = map_reduce(items, |k| vec![k * k], Vec::new, |mut a, b| {
+                        a.extend(b);
+                        a
+                    });
+                    assert_eq!(joined, (0..5u64).map(|k| (k + round) * (k + round)).collect::<Vec<_>>());
+                }
+            });
+        }
+    }
+
+    #[test]
+    fn a_panic_in_a_member_reaches_the_caller_and_the_team_goes_on() {
+        with_team(2, || {
+            let caught = catch_unwind(AssertUnwindSafe(|| {
+                for_each(0..2, |k| assert!(k != 1, "member task failed"));
+            }));
+            assert!(caught.is_err());
+            let sum = map_reduce(0..2u32, |k| k + 1, || 0, |a, b| a + b);
+            assert_eq!(sum, 3);
+        });
+    }
+
+    #[test]
+    fn without_a_team_the_phases_run_on_rayon() {
+        let sum = map_reduce(0..4u32, |k| k, || 0, |a, b| a + b);
+        assert_eq!(sum, 6);
+    }
+}
