@@ -161,7 +161,7 @@ fn helper(shared: &Shared, member: usize) {
                 return;
             }
             spins = spins.wrapping_add(1);
-            if spins % 1024 != 0 || since.elapsed() < SPIN {
+            if !spins.is_multiple_of(1024) || since.elapsed() < SPIN {
                 std::hint::spin_loop();
                 continue;
             }
@@ -214,7 +214,7 @@ pub fn threads() -> usize {
 /// Calls `f` on every item (at most [`MAX_THREADS`]) in parallel, item k on member k of the
 /// installed team, else on rayon.
 pub fn for_each<T: Send>(items: impl Iterator<Item = T>, f: impl Fn(T) + Sync) {
-    map_reduce(items, |item| f(item), || (), |(), ()| ());
+    map_reduce(items, f, || (), |(), ()| ());
 }
 
 /// `f` of every item (at most [`MAX_THREADS`]) in parallel, as [`for_each`], combined with
