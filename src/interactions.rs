@@ -90,18 +90,14 @@ impl WorkerSums {
             self.dc.resize(n, 0);
         }
     }
-
-    /// This worker's sum for slot `k` in `pick` (0 outside its window).
-    #[inline]
-    fn at(&self, k: usize, pick: fn(&WorkerSums) -> &Vec<i64>) -> i64 {
-        if self.window.contains(&k) { pick(self)[k - self.window.start] } else { 0 }
-    }
 }
 
 /// Buffers reused from step to step (no allocation per step once sized).
 #[derive(Clone, Debug, Default)]
 pub struct Workspace {
     workers: Vec<WorkerSums>,
+    /// Per slot, the workers' fixed-point sums added (scratch of the final sum).
+    total: Vec<i64>,
 }
 
 /// What the pair pass needs besides positions and velocities.
@@ -463,23 +459,47 @@ pub fn pair_pass(
         crate::team::for_each(work.workers.iter_mut().zip(segments.iter()), run);
     }
     // The per-thread sums added slot by slot, in parallel chunks, plus the body force.
-    let workers = &work.workers;
-    let sum = |k: usize, pick: fn(&WorkerSums) -> &Vec<i64>| -> f64 {
-        workers.iter().map(|w| w.at(k, pick)).sum::<i64>() as f64 / FIXED_SCALE
-    };
     let len = chunk_len(n);
     let body_force = settings.body_force;
-    let chunks = p.fx.chunks_mut(len).zip(p.fy.chunks_mut(len)).zip(p.kind.chunks(len)).zip(rate.chunks_mut(len));
-    crate::team::for_each(chunks.enumerate(), |(c, (((fx, fy), kind), rate))| {
+    work.total.resize(n, 0);
+    let workers = &work.workers;
+    let chunks = p.fx.chunks_mut(len).zip(p.fy.chunks_mut(len)).zip(p.kind.chunks(len));
+    let chunks = chunks.zip(rate.chunks_mut(len)).zip(work.total.chunks_mut(len));
+    crate::team::for_each(chunks.enumerate(), |(c, ((((fx, fy), kind), rate), total))| {
+        let first = c * len;
+        total_of(total, first, workers, |w| &w.fx);
         for q in 0..fx.len() {
-            let k = c * len + q;
-            fx[q] = sum(k, |w| &w.fx) + body_force[kind[q] as usize];
-            fy[q] = sum(k, |w| &w.fy);
-            if substrate {
-                rate[q] = sum(k, |w| &w.dc);
+            fx[q] = total[q] as f64 / FIXED_SCALE + body_force[kind[q] as usize];
+        }
+        total_of(total, first, workers, |w| &w.fy);
+        for q in 0..fy.len() {
+            fy[q] = total[q] as f64 / FIXED_SCALE;
+        }
+        if substrate {
+            total_of(total, first, workers, |w| &w.dc);
+            for q in 0..rate.len() {
+                rate[q] = total[q] as f64 / FIXED_SCALE;
             }
         }
     });
+}
+
+/// The sum over `workers` of their fixed-point sums `pick` for slots `first..first +
+/// total.len()`, into `total`: each worker's window is added where it overlaps (plain loops over
+/// slices, which the compiler vectorises).
+fn total_of(total: &mut [i64], first: usize, workers: &[WorkerSums], pick: fn(&WorkerSums) -> &Vec<i64>) {
+    total.fill(0);
+    let end = first + total.len();
+    for w in workers {
+        let (lo, hi) = (w.window.start.max(first), w.window.end.min(end));
+        if lo >= hi {
+            continue;
+        }
+        let sums = &pick(w)[lo - w.window.start..hi - w.window.start];
+        for (t, s) in total[lo - first..hi - first].iter_mut().zip(sums) {
+            *t += s;
+        }
+    }
 }
 
 /// Pair forces by brute force over all pairs, in plain floating point, with the same kernel and

@@ -311,8 +311,7 @@ impl Simulation {
             0..n.div_ceil(len),
             |c| {
                 let slots = c * len..((c + 1) * len).min(n);
-                let healthy = slots.clone().fold(true, |ok, k| ok & self.healthy(k));
-                if healthy { None } else { slots.into_iter().find(|&k| self.problem(k).is_some()) }
+                if self.all_healthy(slots.clone()) { None } else { slots.into_iter().find(|&k| self.problem(k).is_some()) }
             },
             || None,
             |a: Option<usize>, b| a.or(b),
@@ -331,31 +330,43 @@ impl Simulation {
         50.0 * c.dpd.kbt.sqrt() + 100.0 * c.dpd.body_force * c.geometry.width
     }
 
-    /// The y range allowed to the particle in slot `k` if it moves [r_c].
+    /// The y range allowed to a moving particle of `kind` [r_c]: fluid stays between the wall
+    /// surfaces, everything else in the box.
     #[inline]
-    fn allowed_y(&self, k: usize) -> (f64, f64) {
+    fn allowed_y(&self, kind: ParticleKind) -> (f64, f64) {
         match self.walls {
-            Some(w) if self.particles.kind[k] == ParticleKind::Fluid => (0.0, w.width),
+            Some(w) if kind == ParticleKind::Fluid => (0.0, w.width),
             _ => (self.domain.y0, self.domain.y0 + self.domain.ly),
         }
     }
 
-    /// Whether slot `k` passes every test of [`Self::check_health`], without branches on the
-    /// values (the same tests as [`Self::problem`]).
-    #[inline]
-    fn healthy(&self, k: usize) -> bool {
+    /// Whether every slot in `slots` passes the tests of [`Self::check_health`] (the same tests
+    /// as [`Self::problem`]), without branches on the values: per-kind limits from small tables,
+    /// all tests combined with `&`.
+    fn all_healthy(&self, slots: std::ops::Range<usize>) -> bool {
+        use ParticleKind::*;
         let p = &self.particles;
-        let finite = p.x[k].is_finite()
-            & p.y[k].is_finite()
-            & p.vx[k].is_finite()
-            & p.vy[k].is_finite()
-            & p.c_s[k].is_finite()
-            & p.c_b[k].is_finite();
+        let kinds = [Fluid, Biofilm, Wall];
+        let y_range = kinds.map(|kind| self.allowed_y(kind));
+        let moves = kinds.map(|kind| self.mobility.moves(kind));
         let runaway = self.runaway_speed();
-        let slow = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] <= runaway * runaway;
-        let (lo, hi) = self.allowed_y(k);
-        let inside = (p.x[k] >= 0.0) & (p.x[k] < self.domain.lx) & (p.y[k] >= lo) & (p.y[k] <= hi);
-        finite & slow & (inside | !self.mobility.moves(p.kind[k]))
+        let (runaway2, lx) = (runaway * runaway, self.domain.lx);
+        let (x, y, vx, vy) = (&p.x[slots.clone()], &p.y[slots.clone()], &p.vx[slots.clone()], &p.vy[slots.clone()]);
+        let (c_s, c_b, kind) = (&p.c_s[slots.clone()], &p.c_b[slots.clone()], &p.kind[slots]);
+        let mut ok = true;
+        for k in 0..x.len() {
+            let finite = x[k].is_finite()
+                & y[k].is_finite()
+                & vx[k].is_finite()
+                & vy[k].is_finite()
+                & c_s[k].is_finite()
+                & c_b[k].is_finite();
+            let slow = vx[k] * vx[k] + vy[k] * vy[k] <= runaway2;
+            let (lo, hi) = y_range[kind[k] as usize];
+            let inside = (x[k] >= 0.0) & (x[k] < lx) & (y[k] >= lo) & (y[k] <= hi);
+            ok &= finite & slow & (inside | !moves[kind[k] as usize]);
+        }
+        ok
     }
 
     /// What is wrong with slot `k` for [`Self::check_health`], if anything.
@@ -378,7 +389,7 @@ impl Simulation {
         if p.x[k] < 0.0 || p.x[k] >= self.domain.lx {
             return Some(format!("x = {} left the box [0, {})", p.x[k], self.domain.lx));
         }
-        let (lo, hi) = self.allowed_y(k);
+        let (lo, hi) = self.allowed_y(p.kind[k]);
         if p.y[k] < lo || p.y[k] > hi {
             return Some(format!("y = {} escaped [{lo}, {hi}]", p.y[k]));
         }
@@ -602,4 +613,44 @@ fn relaxed_fluid(config: &Config, lx: f64, ly: f64) -> Particles {
     }
     p.permute(&order, &mut PermuteScratch::default());
     p
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::presets::preset;
+
+    /// Each test of the health check fails on its own, the message names the first failing
+    /// particle (lowest slot) and the quantity, and an immobile wall particle outside the
+    /// fluid's range is not a failure.
+    #[test]
+    fn health_check_finds_the_first_bad_particle_of_each_kind_of_failure() {
+        let mut config = preset("poiseuille").expect("preset");
+        config.geometry.length = 12.0;
+        config.geometry.width = 6.0;
+        config.geometry.wall_relaxation = 0.1;
+        let sim = Simulation::new(&config).expect("simulation");
+        assert_eq!(sim.check_health(), Ok(()));
+        let fluid: Vec<usize> = (0..sim.particles.len()).filter(|&k| sim.particles.kind[k] == ParticleKind::Fluid).collect();
+        let (first, later) = (fluid[3], fluid[fluid.len() - 2]);
+        type Spoil = fn(&mut Particles, usize);
+        let cases: [(Spoil, &str); 5] = [
+            (|p, k| p.vx[k] = f64::NAN, "vx = NaN is not finite"),
+            (|p, k| p.c_s[k] = f64::INFINITY, "c_s = inf is not finite"),
+            (|p, k| p.vy[k] = 1e6, "exceeds the runaway limit"),
+            (|p, k| p.x[k] = -0.5, "left the box"),
+            (|p, k| p.y[k] = -0.25, "escaped [0, 6]"),
+        ];
+        for (spoil, what) in cases {
+            let mut bad = sim.clone();
+            spoil(&mut bad.particles, later);
+            spoil(&mut bad.particles, first);
+            let err = bad.check_health().expect_err(what);
+            assert!(err.contains(what) && err.contains(&format!("particle id {}:", bad.particles.id[first])), "{err}");
+        }
+        let wall = (0..sim.particles.len()).find(|&k| sim.particles.kind[k] == ParticleKind::Wall).expect("walls");
+        let mut moved = sim.clone();
+        moved.particles.y[wall] = -0.5;
+        assert_eq!(moved.check_health(), Ok(()));
+    }
 }
