@@ -261,19 +261,36 @@ fn visit_lanes(
     let mut bond = [Bond { strength: 0.0, r_e: 1.0, r_0: 0.0 }; LANES];
     // Ids of the lanes' pairs (distinct placeholders in unused lanes, whose noise is discarded).
     let (mut lo, mut hi) = ([0u32; LANES], [1u32; LANES]);
+    let n = p.len();
+    let (id, kind, c_s) = (&p.id[..n], &p.kind[..n], &p.c_s[..n]);
+    let (vx, vy) = (&vel.0[..n], &vel.1[..n]);
+    let wraps = lanes(&batch.wraps_x, first);
     for l in 0..m {
         let (a, b) = (a[l] as usize, b[l] as usize);
-        lo[l] = p.id[a];
-        hi[l] = p.id[b];
-        let k = p.kind[a] as usize * ParticleKind::COUNT + p.kind[b] as usize;
-        dvx[l] = vel.0[a] - vel.0[b];
-        dvy[l] = vel.1[a] - vel.1[b];
+        debug_assert!(a < n && b < n);
+        // SAFETY: every slot of the batch comes from a list built for these `n` particles
+        // (`pair_pass` checks the count).
+        let (id_a, id_b, kind_a, kind_b, va, vb, c_sa, c_sb) = unsafe {
+            (
+                *id.get_unchecked(a),
+                *id.get_unchecked(b),
+                *kind.get_unchecked(a),
+                *kind.get_unchecked(b),
+                (*vx.get_unchecked(a), *vy.get_unchecked(a)),
+                (*vx.get_unchecked(b), *vy.get_unchecked(b)),
+                *c_s.get_unchecked(a),
+                *c_s.get_unchecked(b),
+            )
+        };
+        lo[l] = id_a;
+        hi[l] = id_b;
+        let k = kind_a as usize * ParticleKind::COUNT + kind_b as usize;
+        dvx[l] = va.0 - vb.0;
+        dvy[l] = va.1 - vb.1;
         force[l] = t.force[k];
-        exchange[l] = t.exchange[k] && (s.exchange_across_x || !batch.wraps_x[first + l]);
-        if exchange[l] {
-            c_a[l] = p.c_s[a];
-            c_b[l] = p.c_s[b];
-        }
+        exchange[l] = t.exchange[k] && (s.exchange_across_x || !wraps[l]);
+        c_a[l] = if exchange[l] { c_sa } else { 0.0 };
+        c_b[l] = if exchange[l] { c_sb } else { 0.0 };
         strength[l] = t.a[k];
         if t.bonds {
             bond[l] = t.bond[k];
@@ -307,12 +324,19 @@ fn visit_lanes(
     let (qx, qy) = (to_fixed_lanes(&fx), to_fixed_lanes(&fy));
     let qc = if s.exchange.is_some() { to_fixed_lanes(&rate) } else { [0; LANES] };
     let start = sums.window.start;
+    let w = sums.window.len();
+    let (sum_x, sum_y) = (&mut sums.fx[..w], &mut sums.fy[..w]);
     for l in 0..m {
         let (sa, sb) = (a[l] as usize - start, b[l] as usize - start);
-        sums.fx[sa] += qx[l];
-        sums.fy[sa] += qy[l];
-        sums.fx[sb] -= qx[l];
-        sums.fy[sb] -= qy[l];
+        debug_assert!(sa < w && sb < w);
+        // SAFETY: the window holds every slot of the segment's pairs (`Segment::window`), and
+        // the sums are sized to it (`WorkerSums::reset`).
+        unsafe {
+            *sum_x.get_unchecked_mut(sa) += qx[l];
+            *sum_y.get_unchecked_mut(sa) += qy[l];
+            *sum_x.get_unchecked_mut(sb) -= qx[l];
+            *sum_y.get_unchecked_mut(sb) -= qy[l];
+        }
     }
     if s.exchange.is_some() {
         for l in 0..m {
