@@ -40,6 +40,12 @@ pub struct Budget {
 /// at 10^6 particles the step is 2.3x faster with it).
 const RESORT_AT_REBUILD: usize = 16_384;
 
+/// In those systems, storage is re-sorted before every this many-th rebuild: particles move
+/// about half the skin between rebuilds, so the order stays nearly sorted for a few of them
+/// (measured at 10^6 particles, one thread: 146-154 ns per particle-step against 159-161 with a
+/// re-sort at every rebuild; the machine's noise hides any difference between 4 and 8).
+const REBUILDS_PER_RESORT: u64 = 4;
+
 /// A running simulation.
 #[derive(Clone)]
 pub struct Simulation {
@@ -252,7 +258,7 @@ impl Simulation {
     /// velocities; the noise is that of step `self.step`.
     fn compute_forces(&mut self, drift: Drift) {
         let stale = self.pairs.stale_after(drift, &self.particles.x, &self.particles.y, &self.domain);
-        if stale && self.particles.len() >= RESORT_AT_REBUILD {
+        if stale && self.particles.len() >= RESORT_AT_REBUILD && self.pairs.generation().is_multiple_of(REBUILDS_PER_RESORT) {
             // In large systems storage is re-sorted by cell before every rebuild of the pair
             // list, so that the build and the pair pass walk memory nearly in order (results do
             // not depend on it).
