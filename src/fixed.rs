@@ -39,7 +39,6 @@ pub fn to_fixed_lanes(v: &[f64; LANES]) -> [i64; LANES] {
     out
 }
 
-
 /// Scale of the fine fixed point of budget sums: 2^80 (i128), so that one term of magnitude
 /// up to 2^47 is held to 2^-80, far below the rounding of the f64 budget it is added to.
 const FINE_SCALE: f64 = 1_208_925_819_614_629_174_706_176.0;

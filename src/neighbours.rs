@@ -13,7 +13,6 @@
 
 use std::ops::Range;
 
-
 use crate::cells::{CellList, Domain, min_image};
 use crate::state::{ParticleKind, chunk_len};
 
@@ -78,7 +77,8 @@ fn candidates_scalar(
     mut n: usize,
 ) -> usize {
     let (xi, yi, id_i, wall_i, slot_i) = (s.x[i], s.y[i], s.id[i], s.wall[i], order[i]);
-    let (sx, sy, sid, swall, sorder) = (&s.x[js.clone()], &s.y[js.clone()], &s.id[js.clone()], &s.wall[js.clone()], &order[js]);
+    let (sx, sy, sid, swall, sorder) =
+        (&s.x[js.clone()], &s.y[js.clone()], &s.id[js.clone()], &s.wall[js.clone()], &order[js]);
     for q in 0..sx.len() {
         let dx = min_image(xi - sx[q], reach.lx, reach.half_x);
         let dy = if reach.periodic_y { min_image(yi - sy[q], reach.ly, reach.half_y) } else { yi - sy[q] };
@@ -115,13 +115,17 @@ unsafe fn candidates_avx512(
 ) -> usize {
     use crate::simd::image_avx512;
     use std::arch::x86_64::*;
-    assert!(js.end <= s.x.len() && js.end <= order.len() && n + js.len() + CANDIDATE_SLACK <= first.len().min(second.len()));
+    assert!(
+        js.end <= s.x.len() && js.end <= order.len() && n + js.len() + CANDIDATE_SLACK <= first.len().min(second.len())
+    );
     let (xi, yi) = (_mm512_set1_pd(s.x[i]), _mm512_set1_pd(s.y[i]));
     let id_i = _mm256_set1_epi32(s.id[i] as i32);
     let slot_i = _mm256_set1_epi32(order[i] as i32);
     let wall_i = s.wall[i] != 0;
-    let (lx, half_x, neg_half_x) = (_mm512_set1_pd(reach.lx), _mm512_set1_pd(reach.half_x), _mm512_set1_pd(-reach.half_x));
-    let (ly, half_y, neg_half_y) = (_mm512_set1_pd(reach.ly), _mm512_set1_pd(reach.half_y), _mm512_set1_pd(-reach.half_y));
+    let (lx, half_x, neg_half_x) =
+        (_mm512_set1_pd(reach.lx), _mm512_set1_pd(reach.half_x), _mm512_set1_pd(-reach.half_x));
+    let (ly, half_y, neg_half_y) =
+        (_mm512_set1_pd(reach.ly), _mm512_set1_pd(reach.half_y), _mm512_set1_pd(-reach.half_y));
     let cutoff2 = _mm512_set1_pd(reach.cutoff2);
     let mut j = js.start;
     while j < js.end {
@@ -219,7 +223,9 @@ impl Segment {
     #[target_feature(enable = "avx512f,avx512vl")]
     unsafe fn build_avx512(&mut self, cells: &CellList, sorted: &Sorted, domain: &Domain) {
         // SAFETY: the features are enabled here; the room is provided by `build_with`.
-        self.build_with(cells, sorted, domain, |i, js, s, o, r, f, g, n| unsafe { candidates_avx512(i, js, s, o, r, f, g, n) });
+        self.build_with(cells, sorted, domain, |i, js, s, o, r, f, g, n| unsafe {
+            candidates_avx512(i, js, s, o, r, f, g, n)
+        });
     }
 
     /// The build with candidate loop `candidates` ([`candidates_scalar`] or its SIMD twin). For

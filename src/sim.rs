@@ -5,18 +5,18 @@ use std::borrow::Cow;
 use crate::biomass;
 use crate::cells::{CellList, Domain, brute_force_pairs};
 use crate::config::{BoxKind, Config, ConfigError, InitialFlow};
+use crate::fixed::from_fine;
 use crate::forces::{Mobility, PairTable};
 use crate::integrate;
 use crate::interactions::{PassSettings, Workspace, brute_force_forces, pair_pass};
-use crate::fixed::from_fine;
 use crate::neighbours::{Drift, PairList, listed_pairs_within_cutoff};
 use crate::rng::{Stream, setup_rng};
 use crate::state::{ParticleKind, Particles, PermuteScratch, chunk_len};
 use crate::substrate::{ExchangeParams, monod_uptake};
+use crate::team;
 use crate::walls::{Inlet, Walls, apply_boundaries};
 use rand::RngExt;
 use rand_distr::{Distribution, Normal};
-use crate::team;
 
 /// Running totals of the substrate and biomass budgets (dimensionless amounts: sums of c_s or c_b
 /// over particles).
@@ -34,8 +34,8 @@ pub struct Budget {
     pub biomass_grown: f64,
 }
 
-/// Particles from which storage is re-sorted at every pair-list rebuild (besides every
-/// `run.resort_interval` steps). Below it the hot state (~100 bytes per particle) fits in the L2
+/// Particles from which storage is re-sorted at pair-list rebuilds ([`REBUILDS_PER_RESORT`];
+/// besides every `run.resort_interval` steps). Below it the hot state (~100 bytes per particle) fits in the L2
 /// cache and the permutation costs more than it saves (measured: 3% slower at 4,400 particles;
 /// at 10^6 particles the step is 2.3x faster with it).
 const RESORT_AT_REBUILD: usize = 16_384;
@@ -258,10 +258,13 @@ impl Simulation {
     /// velocities; the noise is that of step `self.step`.
     fn compute_forces(&mut self, drift: Drift) {
         let stale = self.pairs.stale_after(drift, &self.particles.x, &self.particles.y, &self.domain);
-        if stale && self.particles.len() >= RESORT_AT_REBUILD && self.pairs.generation().is_multiple_of(REBUILDS_PER_RESORT) {
-            // In large systems storage is re-sorted by cell before every rebuild of the pair
-            // list, so that the build and the pair pass walk memory nearly in order (results do
-            // not depend on it).
+        if stale
+            && self.particles.len() >= RESORT_AT_REBUILD
+            && self.pairs.generation().is_multiple_of(REBUILDS_PER_RESORT)
+        {
+            // In large systems storage is re-sorted by cell before every few rebuilds of the
+            // pair list, so that the build and the pair pass walk memory nearly in order
+            // (results do not depend on it).
             self.resort();
         }
         let p = &self.particles;
@@ -317,7 +320,11 @@ impl Simulation {
             0..n.div_ceil(len),
             |c| {
                 let slots = c * len..((c + 1) * len).min(n);
-                if self.all_healthy(slots.clone()) { None } else { slots.into_iter().find(|&k| self.problem(k).is_some()) }
+                if self.all_healthy(slots.clone()) {
+                    None
+                } else {
+                    slots.into_iter().find(|&k| self.problem(k).is_some())
+                }
             },
             || None,
             |a: Option<usize>, b| a.or(b),
@@ -378,7 +385,8 @@ impl Simulation {
     /// What is wrong with slot `k` for [`Self::check_health`], if anything.
     fn problem(&self, k: usize) -> Option<String> {
         let p = &self.particles;
-        for (name, v) in [("x", p.x[k]), ("y", p.y[k]), ("vx", p.vx[k]), ("vy", p.vy[k]), ("c_s", p.c_s[k]), ("c_b", p.c_b[k])]
+        for (name, v) in
+            [("x", p.x[k]), ("y", p.y[k]), ("vx", p.vx[k]), ("vy", p.vy[k]), ("c_s", p.c_s[k]), ("c_b", p.c_b[k])]
         {
             if !v.is_finite() {
                 return Some(format!("{name} = {v} is not finite"));
@@ -637,7 +645,8 @@ mod tests {
         config.geometry.wall_relaxation = 0.1;
         let sim = Simulation::new(&config).expect("simulation");
         assert_eq!(sim.check_health(), Ok(()));
-        let fluid: Vec<usize> = (0..sim.particles.len()).filter(|&k| sim.particles.kind[k] == ParticleKind::Fluid).collect();
+        let fluid: Vec<usize> =
+            (0..sim.particles.len()).filter(|&k| sim.particles.kind[k] == ParticleKind::Fluid).collect();
         let (first, later) = (fluid[3], fluid[fluid.len() - 2]);
         type Spoil = fn(&mut Particles, usize);
         let cases: [(Spoil, &str); 5] = [

@@ -1,7 +1,6 @@
 //! Particle state as a struct of arrays, with stable ids apart from storage order, and its
 //! views in contiguous chunks for the per-particle phases of a step.
 
-
 /// The phase a particle represents (Sec. II.B): liquid, biofilm or substratum.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[repr(u8)]

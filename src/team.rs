@@ -267,10 +267,15 @@ mod tests {
                 assert_eq!(threads(), size);
                 for round in 0..200u64 {
                     let items = (0..5u64).map(|k| k + round);
-                    let joined = map_reduce(items, |k| vec![k * k], Vec::new, |mut a, b| {
-                        a.extend(b);
-                        a
-                    });
+                    let joined = map_reduce(
+                        items,
+                        |k| vec![k * k],
+                        Vec::new,
+                        |mut a, b| {
+                            a.extend(b);
+                            a
+                        },
+                    );
                     assert_eq!(joined, (0..5u64).map(|k| (k + round) * (k + round)).collect::<Vec<_>>());
                 }
             });

@@ -8,8 +8,8 @@
 //! reflection (normal component only) is available and gives slip (see the `poiseuille` case).
 
 use crate::config::WallRule;
-use crate::forces::Mobility;
 use crate::fixed::to_fine;
+use crate::forces::Mobility;
 use crate::state::{Chunk, ParticleKind};
 
 /// Where the channel's wall surfaces are, or none for a periodic box.
@@ -75,10 +75,11 @@ pub fn apply_boundaries(
         if p.x[k] >= lx {
             p.x[k] -= lx;
             if let Some(inlet) = inlet
-                && p.kind[k] == ParticleKind::Fluid {
-                    inflow += to_fine(inlet.concentration - p.c_s[k]);
-                    p.c_s[k] = inlet.concentration;
-                }
+                && p.kind[k] == ParticleKind::Fluid
+            {
+                inflow += to_fine(inlet.concentration - p.c_s[k]);
+                p.c_s[k] = inlet.concentration;
+            }
         } else if p.x[k] < 0.0 {
             p.x[k] += lx;
             if p.x[k] >= lx {
