@@ -23,7 +23,8 @@
 //! - `step_fig2`: `Simulation::advance` on `fig2` after inoculation (equilibration set to 0 so
 //!   the biofilm is inoculated on the first step, taken before measuring).
 //!
-//! Group `step_threads2`: the two whole-step benchmarks with a rayon pool of 2 threads.
+//! Group `step_threads2`: the two whole-step benchmarks with a rayon pool of 2 threads. Whole
+//! steps run on a `team::Team` of the pool's size, as the `run` command does.
 //!
 //! Every benchmark reports `Throughput::Elements(number of particles)`, so criterion prints
 //! particles per second ("thrpt: ... Kelem/s" or "Melem/s"). The cost per particle per step in
@@ -45,6 +46,7 @@ use biofilm_dpd::rng::Stream;
 use biofilm_dpd::sim::Simulation;
 use biofilm_dpd::state::ParticleKind;
 use biofilm_dpd::substrate::ExchangeParams;
+use biofilm_dpd::team::with_team;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rayon::{ThreadPool, ThreadPoolBuilder};
 
@@ -188,7 +190,8 @@ fn phases(c: &mut Criterion) {
     group.finish();
 }
 
-/// `Simulation::advance` for `poiseuille` and inoculated `fig2` of one system.
+/// `Simulation::advance` for `poiseuille` and inoculated `fig2` of one system, on a team of the
+/// pool's size as in a run.
 fn whole_steps(
     group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
     pool: &ThreadPool,
@@ -196,7 +199,9 @@ fn whole_steps(
 ) {
     for (name, sim) in [("step_poiseuille", &mut sys.flow), ("step_fig2", &mut sys.growth)] {
         group.throughput(Throughput::Elements(sim.particles.len() as u64));
-        group.bench_function(BenchmarkId::new(name, sys.label), |b| pool.install(|| b.iter(|| sim.advance())));
+        group.bench_function(BenchmarkId::new(name, sys.label), |b| {
+            pool.install(|| with_team(pool.current_num_threads(), || b.iter(|| sim.advance())))
+        });
     }
 }
 
