@@ -64,7 +64,10 @@ pub struct Simulation {
     /// Force along x on each moving biofilm particle [energy / r_c]; 0 in every run (the paper
     /// drives only the fluid), set by the elasticity validation to shear a bonded slab.
     pub biofilm_force: f64,
+    /// Cells of width r_c for spreading, built on demand.
     cells: CellList,
+    /// Whether `cells` holds the current positions and storage order.
+    cells_current: bool,
     pairs: PairList,
     table: PairTable,
     mobility: Mobility,
@@ -130,9 +133,6 @@ impl Simulation {
         sim.step = step;
         sim.budget = budget;
         sim.inoculated = inoculated;
-        if inoculated {
-            sim.cells.build(&sim.particles.x, &sim.particles.y);
-        }
         sim
     }
 
@@ -150,6 +150,7 @@ impl Simulation {
             inoculated: false,
             biofilm_force: 0.0,
             cells: CellList::new(&domain),
+            cells_current: false,
             pairs: PairList::new(&domain, config.run.neighbour_skin),
             table: PairTable::new(&config.dpd, &config.biofilm, mobility),
             mobility,
@@ -226,10 +227,10 @@ impl Simulation {
         &self.pairs
     }
 
-    /// A cell list (width r_c) of the current positions: the one spreading uses once the biofilm
-    /// is inoculated, else built here (before inoculation no step needs one).
+    /// A cell list (width r_c) of the current positions: the one spreading last built, if it
+    /// is still current, else built here.
     pub fn cells(&self) -> Cow<'_, CellList> {
-        if self.inoculated {
+        if self.cells_current {
             Cow::Borrowed(&self.cells)
         } else {
             let mut cells = CellList::new(&self.domain);
@@ -257,6 +258,8 @@ impl Simulation {
     /// evaluates the pair pass and body force at the current positions with the predicted
     /// velocities; the noise is that of step `self.step`.
     fn compute_forces(&mut self, drift: Drift) {
+        // The positions have changed since the cell list was built.
+        self.cells_current = false;
         let stale = self.pairs.stale_after(drift, &self.particles.x, &self.particles.y, &self.domain);
         if stale
             && self.particles.len() >= RESORT_AT_REBUILD
@@ -268,9 +271,6 @@ impl Simulation {
             self.resort();
         }
         let p = &self.particles;
-        if self.inoculated {
-            self.cells.build(&p.x, &p.y);
-        }
         if stale {
             self.pairs.rebuild(&p.x, &p.y, &p.id, &p.kind, &self.domain);
         }
@@ -455,8 +455,6 @@ impl Simulation {
                 !self.mobility.biofilm_moves,
             );
             self.inoculated = true;
-            // From now on the cell list is kept current (spreading and `cells` use it).
-            self.cells.build(&self.particles.x, &self.particles.y);
         }
         // 7. Occasional re-sort of storage by cell, for memory locality only.
         if self.step.is_multiple_of(self.config.run.resort_interval) {
@@ -502,7 +500,13 @@ impl Simulation {
             p.c_s[k] = c;
         }
         self.budget.biomass_grown += grown;
-        if self.inoculated {
+        // Spreading needs the cell list of the current positions, built only on steps where
+        // some biofilm particle has biomass to give.
+        if self.inoculated && p.kind.iter().zip(&p.c_b).any(|(&k, &c_b)| k == ParticleKind::Biofilm && c_b > 1.0) {
+            if !self.cells_current {
+                self.cells.build(&p.x, &p.y);
+                self.cells_current = true;
+            }
             let fixed = !self.mobility.biofilm_moves;
             let s = biomass::spread(p, &self.cells, &self.domain, &mut self.spread_scratch, fixed);
             self.budget.biomass_discarded += s.discarded;
@@ -540,9 +544,8 @@ impl Simulation {
         self.sort_scratch.order = order;
     }
 
-    /// Permutes storage by `order` (new slot k holds old slot order[k]) and, once the biofilm is
-    /// inoculated, rebuilds the cell list (before, [`Self::cells`] builds its own); used by
-    /// `resort` and by the tests of storage-order independence.
+    /// Permutes storage by `order` (new slot k holds old slot order[k]); used by `resort` and by
+    /// the tests of storage-order independence.
     pub fn permute_storage(&mut self, order: &[u32]) {
         self.particles.permute(order, &mut self.sort_scratch);
         self.pairs.invalidate();
@@ -552,9 +555,7 @@ impl Simulation {
             tmp.extend(order.iter().map(|&k| v[k as usize]));
             v.copy_from_slice(tmp);
         }
-        if self.inoculated {
-            self.cells.build(&self.particles.x, &self.particles.y);
-        }
+        self.cells_current = false;
     }
 }
 
