@@ -391,16 +391,30 @@ impl PairList {
         self.cells.build(x, y);
         // Positions, ids and wall flags in cell order, so that the candidate loops read
         // contiguous memory.
+        // The copies run in parallel chunks, with the positions kept for the displacement test.
         let order = self.cells.cell_order();
+        let n = x.len();
         let sorted = &mut self.sorted;
-        sorted.x.clear();
-        sorted.x.extend(order.iter().map(|&k| x[k as usize]));
-        sorted.y.clear();
-        sorted.y.extend(order.iter().map(|&k| y[k as usize]));
-        sorted.id.clear();
-        sorted.id.extend(order.iter().map(|&k| id[k as usize]));
-        sorted.wall.clear();
-        sorted.wall.extend(order.iter().map(|&k| (kind[k as usize] == ParticleKind::Wall) as u32));
+        for v in [&mut sorted.x, &mut sorted.y, &mut self.x_ref, &mut self.y_ref] {
+            v.resize(n, 0.0);
+        }
+        sorted.id.resize(n, 0);
+        sorted.wall.resize(n, 0);
+        let len = chunk_len(n);
+        let targets = sorted.x.chunks_mut(len).zip(sorted.y.chunks_mut(len)).zip(sorted.id.chunks_mut(len));
+        let targets = targets.zip(sorted.wall.chunks_mut(len)).zip(order.chunks(len));
+        let references = self.x_ref.chunks_mut(len).zip(self.y_ref.chunks_mut(len)).zip(x.chunks(len)).zip(y.chunks(len));
+        crate::team::for_each(targets.zip(references), |(((((sx, sy), sid), swall), order), (((xr, yr), xc), yc))| {
+            for (q, &k) in order.iter().enumerate() {
+                let k = k as usize;
+                sx[q] = x[k];
+                sy[q] = y[k];
+                sid[q] = id[k];
+                swall[q] = (kind[k] == ParticleKind::Wall) as u32;
+            }
+            xr.copy_from_slice(xc);
+            yr.copy_from_slice(yc);
+        });
         let rows = self.cells.rows();
         let parts = crate::team::threads().clamp(1, rows);
         self.segments.resize_with(parts, Segment::default);
@@ -409,10 +423,6 @@ impl PairList {
         }
         let (cells, sorted) = (&self.cells, &self.sorted);
         crate::team::for_each(self.segments.iter_mut(), |segment| segment.build(cells, sorted, domain));
-        self.x_ref.clear();
-        self.x_ref.extend_from_slice(x);
-        self.y_ref.clear();
-        self.y_ref.extend_from_slice(y);
         self.valid = true;
         self.generation += 1;
     }
