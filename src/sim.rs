@@ -253,10 +253,10 @@ impl Simulation {
     }
 
     /// Re-sorts storage and rebuilds the Verlet pair list when it is stale (`drift`: the
-    /// bounding box of the displacements since its build, see [`PairList::stale_after`]),
-    /// builds the cell list once the biofilm is inoculated (spreading uses it every step), and
+    /// bounding box of the displacements since its build, see [`PairList::stale_after`]), and
     /// evaluates the pair pass and body force at the current positions with the predicted
-    /// velocities; the noise is that of step `self.step`.
+    /// velocities; the noise is that of step `self.step`. The width-r_c cell list is left to be
+    /// built when spreading needs it.
     fn compute_forces(&mut self, drift: Drift) {
         // The positions have changed since the cell list was built.
         self.cells_current = false;
