@@ -403,7 +403,8 @@ impl PairList {
         let len = chunk_len(n);
         let targets = sorted.x.chunks_mut(len).zip(sorted.y.chunks_mut(len)).zip(sorted.id.chunks_mut(len));
         let targets = targets.zip(sorted.wall.chunks_mut(len)).zip(order.chunks(len));
-        let references = self.x_ref.chunks_mut(len).zip(self.y_ref.chunks_mut(len)).zip(x.chunks(len)).zip(y.chunks(len));
+        let references =
+            self.x_ref.chunks_mut(len).zip(self.y_ref.chunks_mut(len)).zip(x.chunks(len)).zip(y.chunks(len));
         crate::team::for_each(targets.zip(references), |(((((sx, sy), sid), swall), order), (((xr, yr), xc), yc))| {
             for (q, &k) in order.iter().enumerate() {
                 let k = k as usize;
