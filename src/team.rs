@@ -8,9 +8,8 @@
 //! for [`SPIN`] after each task and parks them only after that, so a phase starts within a
 //! fraction of a microsecond. The run driver installs one for its step loop ([`with_team`]);
 //! elsewhere (tests, validation, the per-phase benchmarks) [`for_each`] and [`map_reduce`] run on
-//! rayon. The
-//! split of the work is the same in both cases (one item per thread), and results do not depend
-//! on which thread runs which item.
+//! rayon. The split of the work is the same in both cases (one item per thread), and results do
+//! not depend on which thread runs which item.
 
 use std::cell::RefCell;
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
