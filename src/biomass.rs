@@ -70,23 +70,22 @@ pub struct Spreading {
     pub discarded: f64,
 }
 
-/// Spreading (Sec. II.B): every biofilm particle with c_b > 1, in order of id, keeps 1 and gives
-/// the excess to the nearest fluid particle within r_c (ties by id), which becomes biofilm; with no
-/// fluid particle in range the excess is discarded and counted. `cells` must be built for the
-/// current positions. Converted particles are not fluid any more for later events of the pass.
-pub fn spread(
-    p: &mut Particles,
-    cells: &CellList,
-    domain: &Domain,
-    scratch: &mut Vec<(u32, usize)>,
-    fixed: bool,
-) -> Spreading {
-    scratch.clear();
-    scratch
-        .extend((0..p.len()).filter(|&s| p.kind[s] == ParticleKind::Biofilm && p.c_b[s] > 1.0).map(|s| (p.id[s], s)));
-    scratch.sort_unstable();
+/// The particles that spread this step: every biofilm particle with c_b > 1, as (id, slot) in
+/// order of id, into `givers` (whose contents are replaced).
+pub fn givers(p: &Particles, givers: &mut Vec<(u32, usize)>) {
+    givers.clear();
+    givers.extend((0..p.len()).filter(|&s| p.kind[s] == ParticleKind::Biofilm && p.c_b[s] > 1.0).map(|s| (p.id[s], s)));
+    givers.sort_unstable();
+}
+
+/// Spreading (Sec. II.B): every particle of `givers` (from [`givers`]), in order of id, keeps 1
+/// and gives the excess to the nearest fluid particle within r_c (ties by id), which becomes
+/// biofilm; with no fluid particle in range the excess is discarded and counted. `cells` must be
+/// built for the current positions. Converted particles are not fluid any more for later events
+/// of the pass.
+pub fn spread(p: &mut Particles, cells: &CellList, domain: &Domain, givers: &[(u32, usize)], fixed: bool) -> Spreading {
     let mut out = Spreading::default();
-    for &(_, s) in scratch.iter() {
+    for &(_, s) in givers {
         let excess = p.c_b[s] - 1.0;
         p.c_b[s] = 1.0;
         let mut best: Option<(f64, u32, usize)> = None;

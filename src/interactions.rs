@@ -5,8 +5,9 @@
 //! is evaluated in canonical orientation (smaller id first); and per-particle sums are kept in
 //! 64-bit fixed point (2^-40 resolution), whose addition is exact and so independent of the order
 //! in which pairs arrive. Threads each fill their own buffers over a contiguous share of the
-//! pair list (over the window of slots that share touches) and the buffers are added; the result is bit-identical for any thread count and storage order, and the
-//! pair forces and exchanges cancel exactly (total momentum and substrate are conserved by the
+//! pair list (over the window of slots that share touches) and the buffers are added; the result
+//! is bit-identical for any thread count and storage order, and the pair forces and exchanges
+//! cancel exactly (total momentum and substrate are conserved by the
 //! pair terms to the last bit of the fixed-point sum).
 
 use crate::bonds::{Bond, bond_force};
@@ -150,11 +151,13 @@ struct LaneTable {
 
 const PAIRS_OF_KINDS: usize = ParticleKind::COUNT * ParticleKind::COUNT;
 
+/// The bond of pairs without one: strength 0 and r_0 = 0, whose force is exactly 0.
+const NO_BOND: Bond = Bond { strength: 0.0, r_e: 1.0, r_0: 0.0 };
+
 impl LaneTable {
     fn new(s: &PassSettings) -> LaneTable {
         use ParticleKind::*;
         let kinds = [Fluid, Biofilm, Wall];
-        let none = Bond { strength: 0.0, r_e: 1.0, r_0: 0.0 };
         let uniform = s.table.coefficients(Fluid, Fluid);
         let mut t = LaneTable {
             force: [false; PAIRS_OF_KINDS],
@@ -162,7 +165,7 @@ impl LaneTable {
             a: [0.0; PAIRS_OF_KINDS],
             gamma: uniform.gamma,
             sigma: uniform.sigma,
-            bond: [none; PAIRS_OF_KINDS],
+            bond: [NO_BOND; PAIRS_OF_KINDS],
             bonds: false,
         };
         for p in kinds {
@@ -173,7 +176,7 @@ impl LaneTable {
                 t.force[k] = s.table.active(p, q);
                 t.exchange[k] = s.exchange.is_some() && carries_substrate(p) && carries_substrate(q);
                 t.a[k] = c.a;
-                t.bond[k] = s.table.bond(p, q).copied().unwrap_or(none);
+                t.bond[k] = s.table.bond(p, q).copied().unwrap_or(NO_BOND);
                 t.bonds |= s.table.bond(p, q).is_some();
             }
         }
@@ -258,7 +261,7 @@ fn visit_lanes(
     let mut force = [false; LANES];
     let mut exchange = [false; LANES];
     let mut strength = [0.0; LANES];
-    let mut bond = [Bond { strength: 0.0, r_e: 1.0, r_0: 0.0 }; LANES];
+    let mut bond = [NO_BOND; LANES];
     // Ids of the lanes' pairs (distinct placeholders in unused lanes, whose noise is discarded).
     let (mut lo, mut hi) = ([0u32; LANES], [1u32; LANES]);
     let n = p.len();

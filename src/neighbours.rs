@@ -34,7 +34,16 @@ struct Sorted {
 /// vectors of 8).
 const CANDIDATE_SLACK: usize = 8;
 
-/// What a candidate loop needs besides the particles: the box and the squared cut-off.
+/// What a candidate loop reads: the particles in cell order, their storage slots
+/// ([`CellList::cell_order`]) and the box.
+#[derive(Clone, Copy, Debug)]
+struct Scan<'a> {
+    sorted: &'a Sorted,
+    order: &'a [u32],
+    reach: Reach,
+}
+
+/// The box and the squared cut-off of a candidate loop.
 #[derive(Clone, Copy, Debug)]
 struct Reach {
     lx: f64,
@@ -65,17 +74,15 @@ impl Reach {
 /// kept, which a branch would mispredict often). `first` and `second` must have room for
 /// `n + js.len() + CANDIDATE_SLACK` entries.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn candidates_scalar(
+    scan: &Scan,
     i: usize,
     js: Range<usize>,
-    s: &Sorted,
-    order: &[u32],
-    reach: &Reach,
     first: &mut [u32],
     second: &mut [u32],
     mut n: usize,
 ) -> usize {
+    let Scan { sorted: s, order, reach } = *scan;
     let (xi, yi, id_i, wall_i, slot_i) = (s.x[i], s.y[i], s.id[i], s.wall[i], order[i]);
     let (sx, sy, sid, swall, sorder) =
         (&s.x[js.clone()], &s.y[js.clone()], &s.id[js.clone()], &s.wall[js.clone()], &order[js]);
@@ -102,19 +109,17 @@ fn candidates_scalar(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl")]
 #[inline]
-#[allow(clippy::too_many_arguments)]
 unsafe fn candidates_avx512(
+    scan: &Scan,
     i: usize,
     js: Range<usize>,
-    s: &Sorted,
-    order: &[u32],
-    reach: &Reach,
     first: &mut [u32],
     second: &mut [u32],
     mut n: usize,
 ) -> usize {
     use crate::simd::image_avx512;
     use std::arch::x86_64::*;
+    let Scan { sorted: s, order, reach } = *scan;
     assert!(
         js.end <= s.x.len() && js.end <= order.len() && n + js.len() + CANDIDATE_SLACK <= first.len().min(second.len())
     );
@@ -223,8 +228,8 @@ impl Segment {
     #[target_feature(enable = "avx512f,avx512vl")]
     unsafe fn build_avx512(&mut self, cells: &CellList, sorted: &Sorted, domain: &Domain) {
         // SAFETY: the features are enabled here; the room is provided by `build_with`.
-        self.build_with(cells, sorted, domain, |i, js, s, o, r, f, g, n| unsafe {
-            candidates_avx512(i, js, s, o, r, f, g, n)
+        self.build_with(cells, sorted, domain, |scan, i, js, f, g, n| unsafe {
+            candidates_avx512(scan, i, js, f, g, n)
         });
     }
 
@@ -238,10 +243,9 @@ impl Segment {
         cells: &CellList,
         sorted: &Sorted,
         domain: &Domain,
-        candidates: impl Fn(usize, Range<usize>, &Sorted, &[u32], &Reach, &mut [u32], &mut [u32], usize) -> usize,
+        candidates: impl Fn(&Scan, usize, Range<usize>, &mut [u32], &mut [u32], usize) -> usize,
     ) {
-        let order = cells.cell_order();
-        let reach = Reach::new(domain, cells.cutoff2());
+        let scan = Scan { sorted, order: cells.cell_order(), reach: Reach::new(domain, cells.cutoff2()) };
         let mut count = 0;
         cells.for_each_home_cell_in_rows(self.rows.clone(), |home, others| {
             // The run after each particle of the home cell, extended by the right neighbour
@@ -273,9 +277,9 @@ impl Segment {
                 self.second.resize(grown, 0);
             }
             for i in home {
-                count = candidates(i, i + 1..tail_end, sorted, order, &reach, &mut self.first, &mut self.second, count);
+                count = candidates(&scan, i, i + 1..tail_end, &mut self.first, &mut self.second, count);
                 for r in runs {
-                    count = candidates(i, r.clone(), sorted, order, &reach, &mut self.first, &mut self.second, count);
+                    count = candidates(&scan, i, r.clone(), &mut self.first, &mut self.second, count);
                 }
             }
         });
@@ -416,11 +420,10 @@ impl PairList {
             xr.copy_from_slice(xc);
             yr.copy_from_slice(yc);
         });
-        let rows = self.cells.rows();
-        let parts = crate::team::threads().clamp(1, rows);
+        let parts = self.cells.workers(crate::team::threads());
         self.segments.resize_with(parts, Segment::default);
         for (w, segment) in self.segments.iter_mut().enumerate() {
-            segment.rows = (w * rows / parts)..((w + 1) * rows / parts);
+            segment.rows = self.cells.row_chunk(w, parts);
         }
         let (cells, sorted) = (&self.cells, &self.sorted);
         crate::team::for_each(self.segments.iter_mut(), |segment| segment.build(cells, sorted, domain));

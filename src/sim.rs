@@ -79,6 +79,7 @@ pub struct Simulation {
     pred_vx: Vec<f64>,
     pred_vy: Vec<f64>,
     rate: Vec<f64>,
+    /// The particles that spread this step, (id, slot) in order of id (scratch).
     spread_scratch: Vec<(u32, usize)>,
     sort_scratch: PermuteScratch,
 }
@@ -435,7 +436,8 @@ impl Simulation {
         );
         self.budget.substrate_inflow += from_fine(inflow);
         self.step += 1;
-        // 3. Cell list, pair forces and substrate exchange rates at the new positions.
+        // 3. Pair list (rebuilt when stale), pair forces and substrate exchange rates at the new
+        //    positions.
         self.compute_forces(drift);
         // 4. Velocities, per chunk in parallel.
         team::for_each(self.particles.chunks(len), |mut c| integrate::correct(&mut c, mobility, dt));
@@ -502,14 +504,17 @@ impl Simulation {
         self.budget.biomass_grown += grown;
         // Spreading needs the cell list of the current positions, built only on steps where
         // some biofilm particle has biomass to give.
-        if self.inoculated && p.kind.iter().zip(&p.c_b).any(|(&k, &c_b)| k == ParticleKind::Biofilm && c_b > 1.0) {
-            if !self.cells_current {
-                self.cells.build(&p.x, &p.y);
-                self.cells_current = true;
+        if self.inoculated {
+            biomass::givers(p, &mut self.spread_scratch);
+            if !self.spread_scratch.is_empty() {
+                if !self.cells_current {
+                    self.cells.build(&p.x, &p.y);
+                    self.cells_current = true;
+                }
+                let fixed = !self.mobility.biofilm_moves;
+                let s = biomass::spread(p, &self.cells, &self.domain, &self.spread_scratch, fixed);
+                self.budget.biomass_discarded += s.discarded;
             }
-            let fixed = !self.mobility.biofilm_moves;
-            let s = biomass::spread(p, &self.cells, &self.domain, &mut self.spread_scratch, fixed);
-            self.budget.biomass_discarded += s.discarded;
         }
     }
 
