@@ -31,19 +31,44 @@ const WORD_SUBSTRATE: usize = 1;
 const BLOCK: usize = 512;
 
 /// The pairs within r_c of one block of the list, in canonical orientation, as lane-ready
-/// arrays; entries `..len` are valid (the rest hold stale candidates, masked out by the kernel).
+/// arrays, with what the kernels need of each pair and their fixed-point results. Entries `..len`
+/// are valid; the entries up to the next multiple of `LANES` are padding that the kernels mask
+/// out (beyond them, stale values are never read).
+///
+/// The block is worked in three passes (gather, kernels, scatter) rather than `LANES` pairs at a
+/// time through all three, so that the kernels' vector loads read values stored long before:
+/// loading a vector from scalar stores still in flight stalls the core.
 #[derive(Clone, Debug)]
 struct Batch {
     /// Slots of the smaller-id and the larger-id particle.
     a: Vec<u32>,
     b: Vec<u32>,
-    /// x_a - x_b and y_a - y_b, minimum image [r_c]; squared distance [r_c^2].
+    /// x_a - x_b and y_a - y_b, minimum image [r_c].
     dx: Vec<f64>,
     dy: Vec<f64>,
-    r2: Vec<f64>,
-    /// Whether the pair interacts across the periodic x boundary.
-    wraps_x: Vec<bool>,
     len: usize,
+    /// Ids of the smaller-id and the larger-id particle (distinct placeholders in padding).
+    lo: Vec<u32>,
+    hi: Vec<u32>,
+    /// v_a - v_b [r_c / time].
+    dvx: Vec<f64>,
+    dvy: Vec<f64>,
+    /// The pair's kinds, as the index 3 kind_a + kind_b of the [`LaneTable`].
+    pair_kinds: Vec<u8>,
+    /// Whether the pair exerts a force, and whether it exchanges substrate.
+    force: Vec<bool>,
+    exchange: Vec<bool>,
+    /// Conservative strength S_ab [energy / r_c], and the bond (only filled when some pair of
+    /// kinds has one).
+    strength: Vec<f64>,
+    bond: Vec<Bond>,
+    /// c_s of both particles where the pair exchanges substrate, else 0.
+    c_a: Vec<f64>,
+    c_b: Vec<f64>,
+    /// Force on a along x and y and exchange rate into a, in fixed point.
+    qx: Vec<i64>,
+    qy: Vec<i64>,
+    qc: Vec<i64>,
 }
 
 impl Default for Batch {
@@ -55,9 +80,21 @@ impl Default for Batch {
             b: vec![0; n],
             dx: vec![0.0; n],
             dy: vec![0.0; n],
-            r2: vec![0.25; n],
-            wraps_x: vec![false; n],
             len: 0,
+            lo: vec![0; n],
+            hi: vec![1; n],
+            dvx: vec![0.0; n],
+            dvy: vec![0.0; n],
+            pair_kinds: vec![0; n],
+            force: vec![false; n],
+            exchange: vec![false; n],
+            strength: vec![0.0; n],
+            bond: vec![NO_BOND; n],
+            c_a: vec![0.0; n],
+            c_b: vec![0.0; n],
+            qx: vec![0; n],
+            qy: vec![0; n],
+            qc: vec![0; n],
         }
     }
 }
@@ -190,7 +227,7 @@ impl LaneTable {
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn force_lanes<const BONDS: bool>(
-    r2: &[f64; LANES],
+    r: &[f64; LANES],
     dx: &[f64; LANES],
     dy: &[f64; LANES],
     dv: (&[f64; LANES], &[f64; LANES]),
@@ -203,7 +240,7 @@ fn force_lanes<const BONDS: bool>(
 ) -> ([f64; LANES], [f64; LANES]) {
     let (mut fx, mut fy) = ([0.0; LANES], [0.0; LANES]);
     for l in 0..LANES {
-        let r = r2[l].sqrt();
+        let r = r[l];
         let (ex, ey) = (dx[l] / r, dy[l] / r);
         let e_dot_v = ex * dv.0[l] + ey * dv.1[l];
         let c = PairCoefficients { a: strength[l], gamma: t.gamma, sigma: t.sigma };
@@ -222,7 +259,7 @@ fn force_lanes<const BONDS: bool>(
 /// lanes without exchange.
 #[inline(always)]
 fn exchange_lanes(
-    r2: &[f64; LANES],
+    r: &[f64; LANES],
     c: (&[f64; LANES], &[f64; LANES]),
     e: &ExchangeParams,
     exchange: &[bool; LANES],
@@ -231,120 +268,158 @@ fn exchange_lanes(
 ) -> [f64; LANES] {
     let mut rate = [0.0; LANES];
     for l in 0..LANES {
-        let q = exchange_pair(r2[l].sqrt(), c.0[l], c.1[l], e, unit_variance(words[l]), inv_sqrt_dt);
+        let q = exchange_pair(r[l], c.0[l], c.1[l], e, unit_variance(words[l]), inv_sqrt_dt);
         rate[l] = if exchange[l] { q } else { 0.0 };
     }
     rate
 }
 
-/// Evaluates both kernels for the `m` <= `LANES` pairs of `batch` from `first` and adds the
-/// results to `sums`: gathers the pairs' velocities, kinds and concentrations into lane arrays,
-/// draws their noise, evaluates the kernels lane by lane in straight-line arithmetic (which the
-/// compiler turns into SIMD), and scatters the fixed-point results. Lanes past `m` and lanes
-/// whose kinds exert no force or exchange no substrate contribute exactly 0.
+/// First pass over a block's pairs within r_c: gathers what the kernels need of each pair
+/// (ids, velocity difference, kinds' coefficients, concentrations) into `batch`, and pads the
+/// last group of lanes with pairs that exert no force and exchange nothing.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn visit_lanes(
-    sums: &mut WorkerSums,
-    batch: &Batch,
-    first: usize,
-    m: usize,
+fn gather_pairs(
+    batch: &mut Batch,
     p: &Particles,
     vel: (&[f64], &[f64]),
+    domain: &Domain,
     s: &PassSettings,
     t: &LaneTable,
 ) {
-    let (a, b) = (lanes(&batch.a, first), lanes(&batch.b, first));
-    let (dx, dy, r2) = (lanes(&batch.dx, first), lanes(&batch.dy, first), lanes(&batch.r2, first));
-    let (mut dvx, mut dvy) = ([0.0; LANES], [0.0; LANES]);
-    let (mut c_a, mut c_b) = ([0.0; LANES], [0.0; LANES]);
-    let mut force = [false; LANES];
-    let mut exchange = [false; LANES];
-    let mut strength = [0.0; LANES];
-    let mut bond = [NO_BOND; LANES];
-    // Ids of the lanes' pairs (distinct placeholders in unused lanes, whose noise is discarded).
-    let (mut lo, mut hi) = ([0u32; LANES], [1u32; LANES]);
+    let m = batch.len;
     let n = p.len();
-    let (id, kind, c_s) = (&p.id[..n], &p.kind[..n], &p.c_s[..n]);
+    let (id, kind, c_s, x) = (&p.id[..n], &p.kind[..n], &p.c_s[..n], &p.x[..n]);
     let (vx, vy) = (&vel.0[..n], &vel.1[..n]);
-    let wraps = lanes(&batch.wraps_x, first);
-    for l in 0..m {
-        let (a, b) = (a[l] as usize, b[l] as usize);
+    let (lx, half_x) = (domain.lx, 0.5 * domain.lx);
+    let padded = m.next_multiple_of(LANES);
+    let Batch { a, b, dx, dy, lo, hi, dvx, dvy, pair_kinds, force, exchange, strength, bond, c_a, c_b, .. } = batch;
+    let pair_kinds = &mut pair_kinds[..m];
+    let (a, b) = (&a[..m], &b[..m]);
+    let (lo, hi, dvx, dvy) = (&mut lo[..padded], &mut hi[..padded], &mut dvx[..padded], &mut dvy[..padded]);
+    let (force, exchange, strength) = (&mut force[..padded], &mut exchange[..padded], &mut strength[..padded]);
+    let (bond, c_a, c_b) = (&mut bond[..padded], &mut c_a[..padded], &mut c_b[..padded]);
+    // Several short loops rather than one: each keeps its few arrays in registers.
+    for k in 0..m {
+        let (a, b) = (a[k] as usize, b[k] as usize);
         debug_assert!(a < n && b < n);
         // SAFETY: every slot of the batch comes from a list built for these `n` particles
         // (`pair_pass` checks the count).
-        let (id_a, id_b, kind_a, kind_b, va, vb, c_sa, c_sb) = unsafe {
-            (
-                *id.get_unchecked(a),
-                *id.get_unchecked(b),
-                *kind.get_unchecked(a),
-                *kind.get_unchecked(b),
-                (*vx.get_unchecked(a), *vy.get_unchecked(a)),
-                (*vx.get_unchecked(b), *vy.get_unchecked(b)),
-                *c_s.get_unchecked(a),
-                *c_s.get_unchecked(b),
-            )
-        };
-        lo[l] = id_a;
-        hi[l] = id_b;
-        let k = kind_a as usize * ParticleKind::COUNT + kind_b as usize;
-        dvx[l] = va.0 - vb.0;
-        dvy[l] = va.1 - vb.1;
-        force[l] = t.force[k];
-        exchange[l] = t.exchange[k] && (s.exchange_across_x || !wraps[l]);
-        c_a[l] = if exchange[l] { c_sa } else { 0.0 };
-        c_b[l] = if exchange[l] { c_sb } else { 0.0 };
-        strength[l] = t.a[k];
-        if t.bonds {
-            bond[l] = t.bond[k];
+        unsafe {
+            lo[k] = *id.get_unchecked(a);
+            hi[k] = *id.get_unchecked(b);
+            dvx[k] = *vx.get_unchecked(a) - *vx.get_unchecked(b);
+            dvy[k] = *vy.get_unchecked(a) - *vy.get_unchecked(b);
         }
     }
-    let words = pair_words_lanes(s.seed, s.stream, s.step, &lo, &hi);
+    for k in 0..m {
+        let (a, b) = (a[k] as usize, b[k] as usize);
+        // SAFETY: as above.
+        let q = unsafe { *kind.get_unchecked(a) as usize * ParticleKind::COUNT + *kind.get_unchecked(b) as usize };
+        pair_kinds[k] = q as u8;
+        force[k] = t.force[q];
+        strength[k] = t.a[q];
+    }
+    if t.bonds {
+        for k in 0..m {
+            bond[k] = t.bond[pair_kinds[k] as usize];
+        }
+    }
+    if s.exchange.is_some() {
+        for k in 0..m {
+            let (a, b) = (a[k] as usize, b[k] as usize);
+            // SAFETY: as above.
+            let (x_a, x_b, c_sa, c_sb) =
+                unsafe { (*x.get_unchecked(a), *x.get_unchecked(b), *c_s.get_unchecked(a), *c_s.get_unchecked(b)) };
+            // Whether the pair interacts across the periodic x boundary: the minimum image, as
+            // the filter took it, moved it.
+            let wraps_x = min_image(x_a - x_b, lx, half_x) != x_a - x_b;
+            let exchanges = t.exchange[pair_kinds[k] as usize] && (s.exchange_across_x || !wraps_x);
+            exchange[k] = exchanges;
+            c_a[k] = if exchanges { c_sa } else { 0.0 };
+            c_b[k] = if exchanges { c_sb } else { 0.0 };
+        }
+    }
+    for k in m..padded {
+        (dx[k], dy[k]) = (0.5, 0.0);
+        (lo[k], hi[k]) = (0, 1);
+        (dvx[k], dvy[k]) = (0.0, 0.0);
+        (force[k], exchange[k]) = (false, false);
+        (strength[k], c_a[k], c_b[k]) = (0.0, 0.0, 0.0);
+        bond[k] = NO_BOND;
+    }
+}
+
+/// Second pass: evaluates both kernels for the `LANES` pairs of `batch` from `first` and stores
+/// their fixed-point results: draws the noise, evaluates the kernels lane by lane in
+/// straight-line arithmetic (which the compiler turns into SIMD), and converts. Padding lanes and
+/// lanes whose kinds exert no force or exchange no substrate give exactly 0.
+#[inline(always)]
+fn evaluate_lanes(batch: &mut Batch, first: usize, s: &PassSettings, t: &LaneTable) {
+    let (dx, dy) = (lanes(&batch.dx, first), lanes(&batch.dy, first));
+    let (dvx, dvy) = (lanes(&batch.dvx, first), lanes(&batch.dvy, first));
+    let (force, exchange) = (lanes(&batch.force, first), lanes(&batch.exchange, first));
+    let (strength, bond) = (lanes(&batch.strength, first), lanes(&batch.bond, first));
+    let (c_a, c_b) = (lanes(&batch.c_a, first), lanes(&batch.c_b, first));
+    let words = pair_words_lanes(s.seed, s.stream, s.step, lanes(&batch.lo, first), lanes(&batch.hi, first));
+    // Pair distances [r_c], shared by both kernels.
+    let mut r = [0.0; LANES];
+    for l in 0..LANES {
+        r[l] = (dx[l] * dx[l] + dy[l] * dy[l]).sqrt();
+    }
     let noise = &words[WORD_FORCE];
     let (fx, fy) = if t.bonds {
-        force_lanes::<true>(r2, dx, dy, (&dvx, &dvy), &strength, &bond, &force, noise, t, s.inv_sqrt_dt)
+        force_lanes::<true>(&r, dx, dy, (dvx, dvy), strength, bond, force, noise, t, s.inv_sqrt_dt)
     } else {
-        force_lanes::<false>(r2, dx, dy, (&dvx, &dvy), &strength, &bond, &force, noise, t, s.inv_sqrt_dt)
+        force_lanes::<false>(&r, dx, dy, (dvx, dvy), strength, bond, force, noise, t, s.inv_sqrt_dt)
     };
-    let mut rate = [0.0; LANES];
+    batch.qx[first..first + LANES].copy_from_slice(&to_fixed_lanes(&fx));
+    batch.qy[first..first + LANES].copy_from_slice(&to_fixed_lanes(&fy));
     if let Some(e) = &s.exchange {
         let noise = &words[WORD_SUBSTRATE];
         // Two copies of the loop, so that the one without fluctuations (the default) is compiled
         // without their square root.
-        rate = if e.noise_factor == 0.0 {
-            exchange_lanes(
-                r2,
-                (&c_a, &c_b),
-                &ExchangeParams { noise_factor: 0.0, ..*e },
-                &exchange,
-                noise,
-                s.inv_sqrt_dt,
-            )
+        let rate = if e.noise_factor == 0.0 {
+            exchange_lanes(&r, (c_a, c_b), &ExchangeParams { noise_factor: 0.0, ..*e }, exchange, noise, s.inv_sqrt_dt)
         } else {
-            exchange_lanes(r2, (&c_a, &c_b), e, &exchange, noise, s.inv_sqrt_dt)
+            exchange_lanes(&r, (c_a, c_b), e, exchange, noise, s.inv_sqrt_dt)
         };
+        batch.qc[first..first + LANES].copy_from_slice(&to_fixed_lanes(&rate));
     }
-    let (qx, qy) = (to_fixed_lanes(&fx), to_fixed_lanes(&fy));
-    let qc = if s.exchange.is_some() { to_fixed_lanes(&rate) } else { [0; LANES] };
+}
+
+/// Third pass: adds each pair's fixed-point force and exchange to the smaller-id particle and
+/// subtracts them from the other.
+#[inline(always)]
+fn scatter_sums(sums: &mut WorkerSums, batch: &Batch, substrate: bool) {
+    let m = batch.len;
     let start = sums.window.start;
     let w = sums.window.len();
+    let (a, b) = (&batch.a[..m], &batch.b[..m]);
+    let (qx, qy) = (&batch.qx[..m], &batch.qy[..m]);
     let (sum_x, sum_y) = (&mut sums.fx[..w], &mut sums.fy[..w]);
-    for l in 0..m {
-        let (sa, sb) = (a[l] as usize - start, b[l] as usize - start);
+    for k in 0..m {
+        let (sa, sb) = (a[k] as usize - start, b[k] as usize - start);
         debug_assert!(sa < w && sb < w);
         // SAFETY: the window holds every slot of the segment's pairs (`Segment::window`), and
         // the sums are sized to it (`WorkerSums::reset`).
         unsafe {
-            *sum_x.get_unchecked_mut(sa) += qx[l];
-            *sum_y.get_unchecked_mut(sa) += qy[l];
-            *sum_x.get_unchecked_mut(sb) -= qx[l];
-            *sum_y.get_unchecked_mut(sb) -= qy[l];
+            *sum_x.get_unchecked_mut(sa) += qx[k];
+            *sum_y.get_unchecked_mut(sa) += qy[k];
+            *sum_x.get_unchecked_mut(sb) -= qx[k];
+            *sum_y.get_unchecked_mut(sb) -= qy[k];
         }
     }
-    if s.exchange.is_some() {
-        for l in 0..m {
-            sums.dc[a[l] as usize - start] += qc[l];
-            sums.dc[b[l] as usize - start] -= qc[l];
+    if substrate {
+        let (qc, sum_c) = (&batch.qc[..m], &mut sums.dc[..w]);
+        for k in 0..m {
+            let (sa, sb) = (a[k] as usize - start, b[k] as usize - start);
+            debug_assert!(sa < w && sb < w);
+            // SAFETY: as above.
+            unsafe {
+                *sum_c.get_unchecked_mut(sa) += qc[k];
+                *sum_c.get_unchecked_mut(sb) -= qc[k];
+            }
         }
     }
 }
@@ -371,26 +446,30 @@ fn gather_within_cutoff<const PERIODIC_Y: bool>(
     const { assert!(BLOCK.is_power_of_two()) };
     let mask = BLOCK - 1;
     let (ba, bb) = (&mut batch.a[..BLOCK], &mut batch.b[..BLOCK]);
-    let (bdx, bdy, br2) = (&mut batch.dx[..BLOCK], &mut batch.dy[..BLOCK], &mut batch.r2[..BLOCK]);
-    let bwraps = &mut batch.wraps_x[..BLOCK];
+    let (bdx, bdy) = (&mut batch.dx[..BLOCK], &mut batch.dy[..BLOCK]);
     let (lx, half_x) = (domain.lx, 0.5 * domain.lx);
     let (ly, half_y) = (domain.ly, 0.5 * domain.ly);
     // A local count keeps the loop-carried dependency in a register.
     let mut n = 0;
+    let n_particles = x.len();
+    assert_eq!(y.len(), n_particles);
     for k in 0..len {
-        let (a, b) = (first[k], second[k]);
-        let raw_dx = x[a as usize] - x[b as usize];
+        let (a, b) = (first[k] as usize, second[k] as usize);
+        debug_assert!(a < n_particles && b < n_particles);
+        // SAFETY: the slots come from a list built for these particles (`pair_pass` checks the
+        // count), and `x`, `y` hold one entry per particle.
+        let (x_a, x_b, y_a, y_b) =
+            unsafe { (*x.get_unchecked(a), *x.get_unchecked(b), *y.get_unchecked(a), *y.get_unchecked(b)) };
+        let raw_dx = x_a - x_b;
         let dx = min_image(raw_dx, lx, half_x);
-        let raw_dy = y[a as usize] - y[b as usize];
+        let raw_dy = y_a - y_b;
         let dy = if PERIODIC_Y { min_image(raw_dy, ly, half_y) } else { raw_dy };
         let r2 = dx * dx + dy * dy;
         let slot = n & mask;
-        ba[slot] = a;
-        bb[slot] = b;
+        ba[slot] = a as u32;
+        bb[slot] = b as u32;
         bdx[slot] = dx;
         bdy[slot] = dy;
-        br2[slot] = r2;
-        bwraps[slot] = dx != raw_dx;
         n += (r2 < 1.0) as usize;
     }
     n
@@ -426,10 +505,11 @@ fn run_worker(sums: &mut WorkerSums, job: Job) {
         } else {
             gather_within_cutoff::<false>(&mut batch, block, &p.x, &p.y, domain)
         };
+        gather_pairs(&mut batch, p, vel, domain, s, &table);
         for first in (0..batch.len).step_by(LANES) {
-            let m = (batch.len - first).min(LANES);
-            visit_lanes(sums, &batch, first, m, p, vel, s, &table);
+            evaluate_lanes(&mut batch, first, s, &table);
         }
+        scatter_sums(sums, &batch, s.exchange.is_some());
         start = end;
     }
     sums.batch = batch;
