@@ -10,12 +10,15 @@
 //!
 //! with m = 1. Only mobile particles are integrated; immobile ones keep zero velocity.
 
+use multiversion::multiversion;
+
 use crate::forces::Mobility;
 use crate::state::Chunk;
 
 /// First half of a step for the particles of `p`: moves mobile particles, writes the predicted
 /// velocities v~ into `pred` [r_c / time] (slices of the chunk's length) and leaves
 /// v(t) + dt/2 f(t) in the velocity arrays. `dt` [time], `lambda` dimensionless.
+#[multiversion(targets("x86_64+avx2"))]
 pub fn predict(p: &mut Chunk, pred: (&mut [f64], &mut [f64]), mobility: Mobility, dt: f64, lambda: f64) {
     let (px, py) = pred;
     assert!(px.len() == p.len() && py.len() == p.len(), "predicted velocities for another chunk");
@@ -37,6 +40,7 @@ pub fn predict(p: &mut Chunk, pred: (&mut [f64], &mut [f64]), mobility: Mobility
 
 /// Second half of a step: v(t+dt) = [v(t) + dt/2 f(t)] + dt/2 f(t+dt) for the mobile particles
 /// of `p`.
+#[multiversion(targets("x86_64+avx2"))]
 pub fn correct(p: &mut Chunk, mobility: Mobility, dt: f64) {
     for k in 0..p.len() {
         if mobility.moves(p.kind[k]) {

@@ -105,7 +105,7 @@ fn lanes<T: Copy>(v: &[T], first: usize) -> &[T; LANES] {
     v[first..first + LANES].try_into().expect("LANES elements")
 }
 
-/// Fixed-point sums of one worker over its window of slots, and its scratch.
+/// Fixed-point sums of one worker over its window of slots.
 #[derive(Clone, Debug, Default)]
 struct WorkerSums {
     /// Slots its segment touches; the sums are indexed by slot - window.start.
@@ -113,6 +113,12 @@ struct WorkerSums {
     fx: Vec<i64>,
     fy: Vec<i64>,
     dc: Vec<i64>,
+}
+
+/// What one worker keeps from pass to pass: its sums and its scratch.
+#[derive(Clone, Debug, Default)]
+struct Worker {
+    sums: WorkerSums,
     batch: Batch,
 }
 
@@ -133,7 +139,7 @@ impl WorkerSums {
 /// Buffers reused from step to step (no allocation per step once sized).
 #[derive(Clone, Debug, Default)]
 pub struct Workspace {
-    workers: Vec<WorkerSums>,
+    workers: Vec<Worker>,
     /// Per slot, the workers' fixed-point sums added (scratch of the final sum).
     total: Vec<i64>,
 }
@@ -489,30 +495,29 @@ struct Job<'a> {
 /// One worker's share of the pair pass: one segment of the list, block by block; the pairs of a
 /// block within r_c are gathered first, then evaluated `LANES` at a time.
 #[inline(always)]
-fn run_worker(sums: &mut WorkerSums, job: Job) {
+fn run_worker(worker: &mut Worker, job: Job) {
     let Job { list, domain, p, vel, s } = job;
+    let Worker { sums, batch } = worker;
     sums.window = list.window();
     sums.reset(s.exchange.is_some());
     let table = LaneTable::new(s);
-    let mut batch = std::mem::take(&mut sums.batch);
     let entries = 0..list.len();
     let mut start = entries.start;
     while start < entries.end {
         let end = (start + BLOCK).min(entries.end);
         let block = list.entries(start..end);
         batch.len = if domain.periodic_y {
-            gather_within_cutoff::<true>(&mut batch, block, &p.x, &p.y, domain)
+            gather_within_cutoff::<true>(batch, block, &p.x, &p.y, domain)
         } else {
-            gather_within_cutoff::<false>(&mut batch, block, &p.x, &p.y, domain)
+            gather_within_cutoff::<false>(batch, block, &p.x, &p.y, domain)
         };
-        gather_pairs(&mut batch, p, vel, domain, s, &table);
+        gather_pairs(batch, p, vel, domain, s, &table);
         for first in (0..batch.len).step_by(LANES) {
-            evaluate_lanes(&mut batch, first, s, &table);
+            evaluate_lanes(batch, first, s, &table);
         }
-        scatter_sums(sums, &batch, s.exchange.is_some());
+        scatter_sums(sums, batch, s.exchange.is_some());
         start = end;
     }
-    sums.batch = batch;
 }
 
 /// [`run_worker`] compiled for AVX2, so that the lanes of the noise evaluate in 256-bit
@@ -523,19 +528,19 @@ fn run_worker(sums: &mut WorkerSums, job: Job) {
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn run_worker_avx2(sums: &mut WorkerSums, job: Job) {
-    run_worker(sums, job)
+unsafe fn run_worker_avx2(worker: &mut Worker, job: Job) {
+    run_worker(worker, job)
 }
 
 /// [`run_worker`] with the widest instruction set the CPU offers.
-fn run_worker_dispatch(sums: &mut WorkerSums, job: Job) {
+fn run_worker_dispatch(worker: &mut Worker, job: Job) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: AVX2 support was just detected.
-        unsafe { run_worker_avx2(sums, job) };
+        unsafe { run_worker_avx2(worker, job) };
         return;
     }
-    run_worker(sums, job)
+    run_worker(worker, job)
 }
 
 /// Runs the pair pass over the pairs of `list` (which must be up to date for the current
@@ -557,11 +562,11 @@ pub fn pair_pass(
     assert_eq!(rate.len(), n, "one exchange rate per particle");
     let substrate = settings.exchange.is_some();
     let segments = list.segments();
-    work.workers.resize_with(segments.len(), WorkerSums::default);
+    work.workers.resize_with(segments.len(), Worker::default);
     {
         let p: &Particles = p;
-        let run = |(sums, list): (&mut WorkerSums, &Segment)| {
-            run_worker_dispatch(sums, Job { list, domain, p, vel, s: settings })
+        let run = |(worker, list): (&mut Worker, &Segment)| {
+            run_worker_dispatch(worker, Job { list, domain, p, vel, s: settings })
         };
         crate::team::for_each(work.workers.iter_mut().zip(segments.iter()), run);
     }
@@ -574,16 +579,16 @@ pub fn pair_pass(
     let chunks = chunks.zip(rate.chunks_mut(len)).zip(work.total.chunks_mut(len));
     crate::team::for_each(chunks.enumerate(), |(c, ((((fx, fy), kind), rate), total))| {
         let first = c * len;
-        total_of(total, first, workers, |w| &w.fx);
+        total_of(total, first, workers, |w| &w.sums.fx);
         for q in 0..fx.len() {
             fx[q] = total[q] as f64 / FIXED_SCALE + body_force[kind[q] as usize];
         }
-        total_of(total, first, workers, |w| &w.fy);
+        total_of(total, first, workers, |w| &w.sums.fy);
         for q in 0..fy.len() {
             fy[q] = total[q] as f64 / FIXED_SCALE;
         }
         if substrate {
-            total_of(total, first, workers, |w| &w.dc);
+            total_of(total, first, workers, |w| &w.sums.dc);
             for q in 0..rate.len() {
                 rate[q] = total[q] as f64 / FIXED_SCALE;
             }
@@ -594,15 +599,16 @@ pub fn pair_pass(
 /// The sum over `workers` of their fixed-point sums `pick` for slots `first..first +
 /// total.len()`, into `total`: each worker's window is added where it overlaps (plain loops over
 /// slices, which the compiler vectorises).
-fn total_of(total: &mut [i64], first: usize, workers: &[WorkerSums], pick: fn(&WorkerSums) -> &Vec<i64>) {
+fn total_of(total: &mut [i64], first: usize, workers: &[Worker], pick: fn(&Worker) -> &Vec<i64>) {
     total.fill(0);
     let end = first + total.len();
     for w in workers {
-        let (lo, hi) = (w.window.start.max(first), w.window.end.min(end));
+        let window = &w.sums.window;
+        let (lo, hi) = (window.start.max(first), window.end.min(end));
         if lo >= hi {
             continue;
         }
-        let sums = &pick(w)[lo - w.window.start..hi - w.window.start];
+        let sums = &pick(w)[lo - window.start..hi - window.start];
         for (t, s) in total[lo - first..hi - first].iter_mut().zip(sums) {
             *t += s;
         }

@@ -11,6 +11,7 @@
 //! `determinism` validation case checks. The skin only trades the cost of rebuilds against the
 //! cost of testing more candidate pairs.
 
+use multiversion::multiversion;
 use std::ops::Range;
 
 use crate::cells::{CellList, Domain, min_image};
@@ -440,17 +441,11 @@ impl PairList {
     /// `offset..offset + x.len()`, at positions (`x`, `y`) (one chunk of all positions); empty
     /// when the list is stale for another reason. Chunks' boxes combine with [`Drift::union`].
     pub fn drift(&self, x: &[f64], y: &[f64], offset: usize, domain: &Domain) -> Drift {
-        let mut d = Drift::EMPTY;
         if !self.valid || offset + x.len() > self.x_ref.len() || y.len() != x.len() {
-            return d;
+            return Drift::EMPTY;
         }
         let (x_ref, y_ref) = (&self.x_ref[offset..offset + x.len()], &self.y_ref[offset..offset + x.len()]);
-        for k in 0..x.len() {
-            let (dx, dy) = (domain.image_x(x[k] - x_ref[k]), domain.image_y(y[k] - y_ref[k]));
-            d.lo = (d.lo.0.min(dx), d.lo.1.min(dy));
-            d.hi = (d.hi.0.max(dx), d.hi.1.max(dy));
-        }
-        d
+        displacement_box(x, y, x_ref, y_ref, domain)
     }
 
     /// Whether the list must be rebuilt at positions (`x`, `y`), given `drift`, the bounding box
@@ -499,6 +494,22 @@ pub struct Drift {
     lo: (f64, f64),
     /// Largest displacement along x and along y.
     hi: (f64, f64),
+}
+
+/// The bounding box of the displacements (minimum image) from (`x_ref`, `y_ref`) to (`x`, `y`)
+/// [r_c], compiled for the widest vectors the CPU offers (min and max are exact, so every
+/// version gives the same box).
+#[multiversion(targets("x86_64+avx2"))]
+fn displacement_box(x: &[f64], y: &[f64], x_ref: &[f64], y_ref: &[f64], domain: &Domain) -> Drift {
+    let n = x.len();
+    let (y, x_ref, y_ref) = (&y[..n], &x_ref[..n], &y_ref[..n]);
+    let mut d = Drift::EMPTY;
+    for k in 0..n {
+        let (dx, dy) = (domain.image_x(x[k] - x_ref[k]), domain.image_y(y[k] - y_ref[k]));
+        d.lo = (d.lo.0.min(dx), d.lo.1.min(dy));
+        d.hi = (d.hi.0.max(dx), d.hi.1.max(dy));
+    }
+    d
 }
 
 impl Drift {

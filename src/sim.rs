@@ -1,5 +1,6 @@
 //! The simulation: state, set-up and the order of operations in one time step.
 
+use multiversion::multiversion;
 use std::borrow::Cow;
 
 use crate::biomass;
@@ -355,32 +356,23 @@ impl Simulation {
     }
 
     /// Whether every slot in `slots` passes the tests of [`Self::check_health`] (the same tests
-    /// as [`Self::problem`]), without branches on the values: per-kind limits from small tables,
-    /// all tests combined with `&`.
+    /// as [`Self::problem`]).
     fn all_healthy(&self, slots: std::ops::Range<usize>) -> bool {
         use ParticleKind::*;
         let p = &self.particles;
-        let kinds = [Fluid, Biofilm, Wall];
-        let y_range = kinds.map(|kind| self.allowed_y(kind));
-        let moves = kinds.map(|kind| self.mobility.moves(kind));
+        debug_assert_eq!(self.allowed_y(Wall), self.allowed_y(Biofilm));
+        debug_assert!(self.mobility.moves(Fluid) && !self.mobility.moves(Wall));
         let runaway = self.runaway_speed();
-        let (runaway2, lx) = (runaway * runaway, self.domain.lx);
-        let (x, y, vx, vy) = (&p.x[slots.clone()], &p.y[slots.clone()], &p.vx[slots.clone()], &p.vy[slots.clone()]);
-        let (c_s, c_b, kind) = (&p.c_s[slots.clone()], &p.c_b[slots.clone()], &p.kind[slots]);
-        let mut ok = true;
-        for k in 0..x.len() {
-            let finite = x[k].is_finite()
-                & y[k].is_finite()
-                & vx[k].is_finite()
-                & vy[k].is_finite()
-                & c_s[k].is_finite()
-                & c_b[k].is_finite();
-            let slow = vx[k] * vx[k] + vy[k] * vy[k] <= runaway2;
-            let (lo, hi) = y_range[kind[k] as usize];
-            let inside = (x[k] >= 0.0) & (x[k] < lx) & (y[k] >= lo) & (y[k] <= hi);
-            ok &= finite & slow & (inside | !moves[kind[k] as usize]);
-        }
-        ok
+        let limits = HealthLimits {
+            lx: self.domain.lx,
+            fluid_y: self.allowed_y(Fluid),
+            other_y: self.allowed_y(Biofilm),
+            biofilm_moves: self.mobility.moves(Biofilm),
+            runaway2: runaway * runaway,
+        };
+        let s = slots;
+        let (x, y, vx, vy) = (&p.x[s.clone()], &p.y[s.clone()], &p.vx[s.clone()], &p.vy[s.clone()]);
+        all_healthy(x, y, (vx, vy), (&p.c_s[s.clone()], &p.c_b[s.clone()]), &p.kind[s], &limits)
     }
 
     /// What is wrong with slot `k` for [`Self::check_health`], if anything.
@@ -633,6 +625,53 @@ fn relaxed_fluid(config: &Config, lx: f64, ly: f64) -> Particles {
     }
     p.permute(&order, &mut PermuteScratch::default());
     p
+}
+
+/// What [`Simulation::check_health`] allows: x in [0, `lx`), y in `fluid_y` for fluid and in
+/// `other_y` for moving biofilm (walls never move), squared speeds up to `runaway2`.
+struct HealthLimits {
+    /// Box length [r_c].
+    lx: f64,
+    /// Allowed y range of fluid, and of the other kinds [r_c].
+    fluid_y: (f64, f64),
+    other_y: (f64, f64),
+    /// Whether biofilm moves (and so must stay inside).
+    biofilm_moves: bool,
+    /// Squared runaway speed [(r_c / time)^2].
+    runaway2: f64,
+}
+
+/// Whether every particle of the slices passes the health tests, without branches on the
+/// values (per-kind limits chosen by selects, all tests combined with `&`): a loop the compiler
+/// vectorises.
+#[multiversion(targets("x86_64+avx2"))]
+fn all_healthy(
+    x: &[f64],
+    y: &[f64],
+    (vx, vy): (&[f64], &[f64]),
+    (c_s, c_b): (&[f64], &[f64]),
+    kind: &[ParticleKind],
+    limits: &HealthLimits,
+) -> bool {
+    use ParticleKind::*;
+    let n = x.len();
+    let (y, vx, vy, c_s, c_b, kind) = (&y[..n], &vx[..n], &vy[..n], &c_s[..n], &c_b[..n], &kind[..n]);
+    let mut ok = true;
+    for k in 0..n {
+        let finite = x[k].is_finite()
+            & y[k].is_finite()
+            & vx[k].is_finite()
+            & vy[k].is_finite()
+            & c_s[k].is_finite()
+            & c_b[k].is_finite();
+        let slow = vx[k] * vx[k] + vy[k] * vy[k] <= limits.runaway2;
+        let fluid = kind[k] == Fluid;
+        let moves = fluid | (limits.biofilm_moves & (kind[k] == Biofilm));
+        let (lo, hi) = if fluid { limits.fluid_y } else { limits.other_y };
+        let inside = (x[k] >= 0.0) & (x[k] < limits.lx) & (y[k] >= lo) & (y[k] <= hi);
+        ok &= finite & slow & (inside | !moves);
+    }
+    ok
 }
 
 #[cfg(test)]

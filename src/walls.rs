@@ -7,6 +7,8 @@
 //! is bounce-back (both velocity components reversed), which gives no slip on average; specular
 //! reflection (normal component only) is available and gives slip (see the `poiseuille` case).
 
+use multiversion::multiversion;
+
 use crate::config::WallRule;
 use crate::fixed::to_fine;
 use crate::forces::Mobility;
@@ -56,6 +58,7 @@ fn reflect(y: &mut f64, v: (&mut f64, &mut f64), pv: (&mut f64, &mut f64), walls
 /// dimensionless) in the fine fixed point of [`crate::fixed::to_fine`], whose sums over chunks
 /// are exact.
 #[allow(clippy::too_many_arguments)]
+#[multiversion(targets("x86_64+avx2"))]
 pub fn apply_boundaries(
     p: &mut Chunk,
     pred: (&mut [f64], &mut [f64]),
