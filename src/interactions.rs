@@ -295,9 +295,8 @@ fn gather_pairs(
 ) {
     let m = batch.len;
     let n = p.len();
-    let (id, kind, c_s, x) = (&p.id[..n], &p.kind[..n], &p.c_s[..n], &p.x[..n]);
+    let (id, kind, c_s, x) = (&p.id[..n], &p.kind[..n], &p.c_s[..n], &p.x);
     let (vx, vy) = (&vel.0[..n], &vel.1[..n]);
-    let (lx, half_x) = (domain.lx, 0.5 * domain.lx);
     let padded = m.next_multiple_of(LANES);
     let Batch { a, b, dx, dy, lo, hi, dvx, dvy, pair_kinds, force, exchange, strength, bond, c_a, c_b, .. } = batch;
     let pair_kinds = &mut pair_kinds[..m];
@@ -332,18 +331,12 @@ fn gather_pairs(
         }
     }
     if s.exchange.is_some() {
-        for k in 0..m {
-            let (a, b) = (a[k] as usize, b[k] as usize);
-            // SAFETY: as above.
-            let (x_a, x_b, c_sa, c_sb) =
-                unsafe { (*x.get_unchecked(a), *x.get_unchecked(b), *c_s.get_unchecked(a), *c_s.get_unchecked(b)) };
-            // Whether the pair interacts across the periodic x boundary: the minimum image, as
-            // the filter took it, moved it.
-            let wraps_x = min_image(x_a - x_b, lx, half_x) != x_a - x_b;
-            let exchanges = t.exchange[pair_kinds[k] as usize] && (s.exchange_across_x || !wraps_x);
-            exchange[k] = exchanges;
-            c_a[k] = if exchanges { c_sa } else { 0.0 };
-            c_b[k] = if exchanges { c_sb } else { 0.0 };
+        let exchange_of = |q: u8| t.exchange[q as usize];
+        let within = (&x[..n], domain);
+        if s.exchange_across_x {
+            gather_concentrations::<true>((a, b), pair_kinds, c_s, within, exchange_of, (exchange, c_a, c_b));
+        } else {
+            gather_concentrations::<false>((a, b), pair_kinds, c_s, within, exchange_of, (exchange, c_a, c_b));
         }
     }
     for k in m..padded {
@@ -353,6 +346,43 @@ fn gather_pairs(
         (force[k], exchange[k]) = (false, false);
         (strength[k], c_a[k], c_b[k]) = (0.0, 0.0, 0.0);
         bond[k] = NO_BOND;
+    }
+}
+
+/// The exchange part of [`gather_pairs`] for pairs (`a`, `b`) of kinds `pair_kinds`: whether
+/// each pair exchanges substrate (`exchange_of` its kinds, and, unless `ACROSS_X`, it does not
+/// interact across the periodic x boundary, which the minimum image of the positions `x` in
+/// `domain` tells), and the concentrations `c_s` of both particles where it does (else 0).
+#[inline(always)]
+fn gather_concentrations<const ACROSS_X: bool>(
+    (a, b): (&[u32], &[u32]),
+    pair_kinds: &[u8],
+    c_s: &[f64],
+    (x, domain): (&[f64], &Domain),
+    exchange_of: impl Fn(u8) -> bool,
+    (exchange, c_a, c_b): (&mut [bool], &mut [f64], &mut [f64]),
+) {
+    let m = a.len();
+    let n = c_s.len();
+    assert!(b.len() == m && pair_kinds.len() == m && x.len() == n);
+    let (exchange, c_a, c_b) = (&mut exchange[..m], &mut c_a[..m], &mut c_b[..m]);
+    let (lx, half_x) = (domain.lx, 0.5 * domain.lx);
+    for k in 0..m {
+        let (a, b) = (a[k] as usize, b[k] as usize);
+        debug_assert!(a < n && b < n);
+        // SAFETY: the slots come from a list built for these `n` particles (`pair_pass` checks
+        // the count).
+        let (c_sa, c_sb) = unsafe { (*c_s.get_unchecked(a), *c_s.get_unchecked(b)) };
+        let mut exchanges = exchange_of(pair_kinds[k]);
+        if !ACROSS_X {
+            // SAFETY: as above.
+            let raw_dx = unsafe { *x.get_unchecked(a) - *x.get_unchecked(b) };
+            // The minimum image, as the filter took it, moved the pair.
+            exchanges &= min_image(raw_dx, lx, half_x) == raw_dx;
+        }
+        exchange[k] = exchanges;
+        c_a[k] = if exchanges { c_sa } else { 0.0 };
+        c_b[k] = if exchanges { c_sb } else { 0.0 };
     }
 }
 
