@@ -60,14 +60,11 @@ pub struct Mobility {
 }
 
 impl Mobility {
-    /// Whether a particle of `kind` is integrated.
-    #[inline]
+    /// Whether a particle of `kind` is integrated: fluid always, biofilm when it moves, walls
+    /// never. Written without branches, for the vectorised per-particle loops.
+    #[inline(always)]
     pub fn moves(&self, kind: ParticleKind) -> bool {
-        match kind {
-            ParticleKind::Fluid => true,
-            ParticleKind::Biofilm => self.biofilm_moves,
-            ParticleKind::Wall => false,
-        }
+        (kind == ParticleKind::Fluid) | (self.biofilm_moves & (kind == ParticleKind::Biofilm))
     }
 }
 

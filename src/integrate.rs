@@ -10,6 +10,8 @@
 //!
 //! with m = 1. Only mobile particles are integrated; immobile ones keep zero velocity.
 
+use std::hint::select_unpredictable;
+
 use multiversion::multiversion;
 
 use crate::forces::Mobility;
@@ -21,20 +23,21 @@ use crate::state::Chunk;
 #[multiversion(targets("x86_64+avx2"))]
 pub fn predict(p: &mut Chunk, pred: (&mut [f64], &mut [f64]), mobility: Mobility, dt: f64, lambda: f64) {
     let (px, py) = pred;
-    assert!(px.len() == p.len() && py.len() == p.len(), "predicted velocities for another chunk");
-    for k in 0..p.len() {
-        if !mobility.moves(p.kind[k]) {
-            px[k] = 0.0;
-            py[k] = 0.0;
-            continue;
-        }
-        let (fx, fy) = (p.fx[k], p.fy[k]);
-        p.x[k] += dt * p.vx[k] + 0.5 * dt * dt * fx;
-        p.y[k] += dt * p.vy[k] + 0.5 * dt * dt * fy;
-        px[k] = p.vx[k] + lambda * dt * fx;
-        py[k] = p.vy[k] + lambda * dt * fy;
-        p.vx[k] += 0.5 * dt * fx;
-        p.vy[k] += 0.5 * dt * fy;
+    let n = p.len();
+    assert!(px.len() == n && py.len() == n, "predicted velocities for another chunk");
+    let (x, y, vx, vy) = (&mut p.x[..n], &mut p.y[..n], &mut p.vx[..n], &mut p.vy[..n]);
+    let (fx, fy, kind) = (&p.fx[..n], &p.fy[..n], &p.kind[..n]);
+    // Selects rather than a branch on the kind (which the compiler would otherwise restore),
+    // so that the loop vectorises.
+    for k in 0..n {
+        let m = mobility.moves(kind[k]);
+        let (fx, fy) = (fx[k], fy[k]);
+        x[k] = select_unpredictable(m, x[k] + (dt * vx[k] + 0.5 * dt * dt * fx), x[k]);
+        y[k] = select_unpredictable(m, y[k] + (dt * vy[k] + 0.5 * dt * dt * fy), y[k]);
+        px[k] = select_unpredictable(m, vx[k] + lambda * dt * fx, 0.0);
+        py[k] = select_unpredictable(m, vy[k] + lambda * dt * fy, 0.0);
+        vx[k] = select_unpredictable(m, vx[k] + 0.5 * dt * fx, vx[k]);
+        vy[k] = select_unpredictable(m, vy[k] + 0.5 * dt * fy, vy[k]);
     }
 }
 
@@ -42,10 +45,12 @@ pub fn predict(p: &mut Chunk, pred: (&mut [f64], &mut [f64]), mobility: Mobility
 /// of `p`.
 #[multiversion(targets("x86_64+avx2"))]
 pub fn correct(p: &mut Chunk, mobility: Mobility, dt: f64) {
-    for k in 0..p.len() {
-        if mobility.moves(p.kind[k]) {
-            p.vx[k] += 0.5 * dt * p.fx[k];
-            p.vy[k] += 0.5 * dt * p.fy[k];
-        }
+    let n = p.len();
+    let (vx, vy) = (&mut p.vx[..n], &mut p.vy[..n]);
+    let (fx, fy, kind) = (&p.fx[..n], &p.fy[..n], &p.kind[..n]);
+    for k in 0..n {
+        let m = mobility.moves(kind[k]);
+        vx[k] = select_unpredictable(m, vx[k] + 0.5 * dt * fx[k], vx[k]);
+        vy[k] = select_unpredictable(m, vy[k] + 0.5 * dt * fy[k], vy[k]);
     }
 }

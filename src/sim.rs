@@ -361,13 +361,12 @@ impl Simulation {
         use ParticleKind::*;
         let p = &self.particles;
         debug_assert_eq!(self.allowed_y(Wall), self.allowed_y(Biofilm));
-        debug_assert!(self.mobility.moves(Fluid) && !self.mobility.moves(Wall));
         let runaway = self.runaway_speed();
         let limits = HealthLimits {
             lx: self.domain.lx,
             fluid_y: self.allowed_y(Fluid),
             other_y: self.allowed_y(Biofilm),
-            biofilm_moves: self.mobility.moves(Biofilm),
+            mobility: self.mobility,
             runaway2: runaway * runaway,
         };
         let s = slots;
@@ -635,8 +634,8 @@ struct HealthLimits {
     /// Allowed y range of fluid, and of the other kinds [r_c].
     fluid_y: (f64, f64),
     other_y: (f64, f64),
-    /// Whether biofilm moves (and so must stay inside).
-    biofilm_moves: bool,
+    /// Which kinds move (and so must stay inside).
+    mobility: Mobility,
     /// Squared runaway speed [(r_c / time)^2].
     runaway2: f64,
 }
@@ -666,7 +665,7 @@ fn all_healthy(
             & c_b[k].is_finite();
         let slow = vx[k] * vx[k] + vy[k] * vy[k] <= limits.runaway2;
         let fluid = kind[k] == Fluid;
-        let moves = fluid | (limits.biofilm_moves & (kind[k] == Biofilm));
+        let moves = limits.mobility.moves(kind[k]);
         let (lo, hi) = if fluid { limits.fluid_y } else { limits.other_y };
         let inside = (x[k] >= 0.0) & (x[k] < limits.lx) & (y[k] >= lo) & (y[k] <= hi);
         ok &= finite & slow & (inside | !moves);
