@@ -190,52 +190,71 @@ impl CellList {
         cells.into_iter().flat_map(move |c| self.cell(c).iter().copied())
     }
 
-    /// Number of workers the rows are split into for `requested` threads (at most one per row).
-    pub fn workers(&self, requested: usize) -> usize {
-        requested.clamp(1, self.ny)
+    /// The home cells (ranges of cell indices, row by row) split into at most `parts`
+    /// contiguous blocks of nearly equal work for the threaded traversal: each home cell weighs
+    /// its candidate pairs, n_home (n_home / 2 + the particles of its stencil neighbours), and
+    /// a block ends where the running weight passes its share. The blocks cover every cell once,
+    /// in order.
+    pub fn balanced_blocks(&self, parts: usize) -> Vec<Range<usize>> {
+        let ncell = self.nx * self.ny;
+        let parts = parts.clamp(1, ncell.max(1));
+        let mut weight = Vec::with_capacity(ncell);
+        self.for_each_home_cell(0..ncell, |home, others| {
+            let n = home.len() as f64;
+            weight.push(n * (0.5 * n + others.iter().map(|o| o.len() as f64).sum::<f64>()));
+        });
+        let total: f64 = weight.iter().sum();
+        let mut blocks = Vec::with_capacity(parts);
+        let (mut start, mut running) = (0, 0.0);
+        for (c, w) in weight.iter().enumerate() {
+            running += w;
+            let k = blocks.len() + 1;
+            if k < parts && running >= total * k as f64 / parts as f64 {
+                blocks.push(start..c + 1);
+                start = c + 1;
+            }
+        }
+        blocks.push(start..ncell);
+        blocks
     }
 
-    /// The contiguous range of cell rows of worker `w` of `workers` for the threaded traversal.
-    pub fn row_chunk(&self, w: usize, workers: usize) -> Range<usize> {
-        (w * self.ny / workers)..((w + 1) * self.ny / workers)
-    }
-
-    /// Visits the home cells in rows `rows` with their half-stencil neighbours: for each home
-    /// cell, `visit(home, others)` where `others` are the right, upper-left, upper and
-    /// upper-right neighbours (wrapping in the periodic directions; none above the top row of a
-    /// bounded box). Cells are given as ranges of [`Self::cell_order`]. Every unordered pair of
-    /// particles of the whole box within the cell width lies either inside one home cell or
-    /// between one home cell and one of its `others`, exactly once. The one stencil of the code:
-    /// [`Self::for_each_cell_pair_in_rows`] and the Verlet list build both traverse it.
+    /// Visits the home cells `homes` (cell indices, row by row) with their half-stencil
+    /// neighbours: for each home cell, `visit(home, others)` where `others` are the right,
+    /// upper-left, upper and upper-right neighbours (wrapping in the periodic directions; none
+    /// above the top row of a bounded box). Cells are given as ranges of [`Self::cell_order`].
+    /// Every unordered pair of particles of the whole box within the cell width lies either
+    /// inside one home cell or between one home cell and one of its `others`, exactly once. The
+    /// one stencil of the code: [`Self::for_each_cell_pair_in_rows`] and the Verlet list build
+    /// both traverse it.
     #[inline]
-    pub fn for_each_home_cell_in_rows(&self, rows: Range<usize>, mut visit: impl FnMut(Range<usize>, &[Range<usize>])) {
+    pub fn for_each_home_cell(&self, homes: Range<usize>, mut visit: impl FnMut(Range<usize>, &[Range<usize>])) {
         let nx = self.nx as isize;
         const STENCIL: [(isize, isize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
         let range = |c: usize| self.start[c] as usize..self.start[c + 1] as usize;
         let mut others: [Range<usize>; 4] = Default::default();
-        for cy in rows {
-            for cx in 0..self.nx {
-                let mut count = 0;
-                for (ox, oy) in STENCIL {
-                    let ny = cy as isize + oy;
-                    let ny = if ny >= self.ny as isize {
-                        if !self.periodic_y {
-                            continue;
-                        }
-                        ny - self.ny as isize
-                    } else {
-                        ny
-                    };
-                    let ncx = (cx as isize + ox).rem_euclid(nx);
-                    others[count] = range(ny as usize * self.nx + ncx as usize);
-                    count += 1;
-                }
-                visit(range(cy * self.nx + cx), &others[..count]);
+        for c in homes {
+            let (cx, cy) = (c % self.nx, c / self.nx);
+            let mut count = 0;
+            for (ox, oy) in STENCIL {
+                let ny = cy as isize + oy;
+                let ny = if ny >= self.ny as isize {
+                    if !self.periodic_y {
+                        continue;
+                    }
+                    ny - self.ny as isize
+                } else {
+                    ny
+                };
+                let ncx = (cx as isize + ox).rem_euclid(nx);
+                others[count] = range(ny as usize * self.nx + ncx as usize);
+                count += 1;
             }
+            visit(range(c), &others[..count]);
         }
     }
 
-    /// The half stencil of [`Self::for_each_home_cell_in_rows`] as cell pairs: for each home cell,
+    /// The half stencil of [`Self::for_each_home_cell`] as cell pairs, for the home cells in
+    /// rows `rows`: for each home cell,
     /// `visit(home, None)` for the pairs inside it, then `visit(home, Some(other))` for each of
     /// its neighbours in the stencil's order.
     #[inline]
@@ -244,7 +263,7 @@ impl CellList {
         rows: Range<usize>,
         mut visit: impl FnMut(Range<usize>, Option<Range<usize>>),
     ) {
-        self.for_each_home_cell_in_rows(rows, |home, others| {
+        self.for_each_home_cell(rows.start * self.nx..rows.end * self.nx, |home, others| {
             visit(home.clone(), None);
             for other in others {
                 visit(home.clone(), Some(other.clone()));
@@ -370,14 +389,30 @@ mod tests {
     }
 
     #[test]
-    fn row_chunks_cover_all_rows_once() {
+    fn balanced_blocks_cover_every_cell_once_with_nearly_equal_weight() {
         let d = Domain { lx: 10.0, y0: 0.0, ly: 7.0, periodic_y: true };
-        let cells = CellList::new(&d);
-        let workers = cells.workers(3);
-        let chunks: Vec<_> = (0..workers).map(|w| cells.row_chunk(w, workers)).collect();
-        assert_eq!(chunks.first().unwrap().start, 0);
-        assert_eq!(chunks.last().unwrap().end, 7);
-        assert!(chunks.windows(2).all(|w| w[0].end == w[1].start));
-        assert_eq!(cells.workers(50), 7);
+        let (x, y, _) = random_points(400, &d, 3);
+        let mut cells = CellList::new(&d);
+        cells.build(&x, &y);
+        let weight = |block: &Range<usize>| {
+            let mut w = 0.0;
+            cells.for_each_home_cell(block.clone(), |home, others| {
+                let n = home.len() as f64;
+                w += n * (0.5 * n + others.iter().map(|o| o.len() as f64).sum::<f64>());
+            });
+            w
+        };
+        for parts in [1, 2, 3, 7] {
+            let blocks = cells.balanced_blocks(parts);
+            assert_eq!(blocks.len(), parts);
+            assert_eq!(blocks.first().unwrap().start, 0);
+            assert_eq!(blocks.last().unwrap().end, 70);
+            assert!(blocks.windows(2).all(|w| w[0].end == w[1].start));
+            let weights: Vec<f64> = blocks.iter().map(weight).collect();
+            let (total, heaviest_cell) = (weight(&(0..70)), (0..70).map(|c| weight(&(c..c + 1))).fold(0.0, f64::max));
+            // Each block is within one cell's weight of its share.
+            assert!(weights.iter().all(|w| (w - total / parts as f64).abs() <= heaviest_cell + 1e-9), "{weights:?}");
+        }
+        assert!(cells.balanced_blocks(500).len() <= 70);
     }
 }

@@ -165,12 +165,12 @@ unsafe fn candidates_avx512(
     n
 }
 
-/// The pairs whose half-stencil home cell lies in one block of cell rows: one thread builds it
+/// The pairs whose half-stencil home cell lies in one block of cells: one thread builds it
 /// and one thread evaluates it.
 #[derive(Clone, Debug, Default)]
 pub struct Segment {
-    /// The cell rows.
-    rows: Range<usize>,
+    /// The home cells (indices, row by row), a block of [`CellList::balanced_blocks`].
+    homes: Range<usize>,
     /// Slots of the smaller-id and of the larger-id particle of each pair.
     first: Vec<u32>,
     second: Vec<u32>,
@@ -209,7 +209,7 @@ impl Segment {
         [&self.first[range.clone()], &self.second[range]]
     }
 
-    /// Lists the candidate pairs of this segment's rows within the cells' cut-off, leaving out
+    /// Lists the candidate pairs of this segment's home cells within the cells' cut-off, leaving out
     /// wall-wall pairs, with the AVX-512 candidate loop where the CPU has it (same list).
     fn build(&mut self, cells: &CellList, sorted: &Sorted, domain: &Domain) {
         #[cfg(target_arch = "x86_64")]
@@ -248,7 +248,7 @@ impl Segment {
     ) {
         let scan = Scan { sorted, order: cells.cell_order(), reach: Reach::new(domain, cells.cutoff2()) };
         let mut count = 0;
-        cells.for_each_home_cell_in_rows(self.rows.clone(), |home, others| {
+        cells.for_each_home_cell(self.homes.clone(), |home, others| {
             // The run after each particle of the home cell, extended by the right neighbour
             // when it follows in cell order; then the other neighbours, adjacent ones merged.
             let mut rest = others;
@@ -294,7 +294,7 @@ impl Segment {
     }
 }
 
-/// A Verlet pair list over storage slots, in segments of cell rows; see the module
+/// A Verlet pair list over storage slots, in segments of cells; see the module
 /// documentation.
 #[derive(Clone, Debug)]
 pub struct PairList {
@@ -303,7 +303,7 @@ pub struct PairList {
     skin: f64,
     /// Cells of width >= r_c + skin, traversed with that cut-off at a rebuild.
     cells: CellList,
-    /// The pairs, one segment per block of cell rows.
+    /// The pairs, one segment per block of cells of about equal work.
     segments: Vec<Segment>,
     /// Scratch: the particles in cell order at the last build.
     sorted: Sorted,
@@ -421,10 +421,10 @@ impl PairList {
             xr.copy_from_slice(xc);
             yr.copy_from_slice(yc);
         });
-        let parts = self.cells.workers(crate::team::threads());
-        self.segments.resize_with(parts, Segment::default);
-        for (w, segment) in self.segments.iter_mut().enumerate() {
-            segment.rows = self.cells.row_chunk(w, parts);
+        let blocks = self.cells.balanced_blocks(crate::team::threads());
+        self.segments.resize_with(blocks.len(), Segment::default);
+        for (segment, homes) in self.segments.iter_mut().zip(blocks) {
+            segment.homes = homes;
         }
         let (cells, sorted) = (&self.cells, &self.sorted);
         crate::team::for_each(self.segments.iter_mut(), |segment| segment.build(cells, sorted, domain));
