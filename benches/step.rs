@@ -157,7 +157,9 @@ fn phases(c: &mut Criterion) {
             let mut work = Workspace::default();
             group.throughput(Throughput::Elements(p.len() as u64));
             group.bench_function(BenchmarkId::new(name, sys.label), |b| {
-                pool.install(|| b.iter(|| pair_pass(&list, &sim.domain, &mut p, (&vx, &vy), &s, &mut rate, &mut work)))
+                pool.install(|| {
+                    b.iter(|| pair_pass(&list, &sim.domain, &mut p, (&vx, &vy), &s, &mut rate, &mut work, |_| {}))
+                })
             });
         }
 

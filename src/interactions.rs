@@ -18,7 +18,7 @@ use crate::fixed::{FIXED_SCALE, to_fixed_lanes};
 use crate::forces::{PairCoefficients, PairTable, dpd_pair};
 use crate::neighbours::{PairList, Segment};
 use crate::rng::{LANES, Stream, pair_words, pair_words_lanes, unit_variance};
-use crate::state::{ParticleKind, Particles, chunk_len};
+use crate::state::{Chunk, ParticleKind, Particles, chunk_len};
 use crate::substrate::{ExchangeParams, exchange_pair};
 
 /// Word of the pair's Philox block used for the random force of Eq. (18).
@@ -577,7 +577,8 @@ fn run_worker_dispatch(worker: &mut Worker, job: Job) {
 /// positions, see [`PairList::update`]): writes the pair force plus the body force of
 /// `settings` into `p.fx`, `p.fy` [energy / r_c] (velocities for the dissipative force are `vel`, the predicted velocities of
 /// the integrator) and, when substrate is exchanged, the exchange rate into `rate` [1 / time].
-/// One worker per segment of the list, in parallel.
+/// One worker per segment of the list, in parallel. Then, per chunk of particles in parallel,
+/// the sums and `finish` (the integrator's second half in a time step; nothing otherwise).
 pub fn pair_pass(
     list: &PairList,
     domain: &Domain,
@@ -586,6 +587,7 @@ pub fn pair_pass(
     settings: &PassSettings,
     rate: &mut [f64],
     work: &mut Workspace,
+    finish: impl Fn(&mut Chunk) + Sync,
 ) {
     let n = p.len();
     assert_eq!(list.particle_count(), n, "the pair list was built for other particles");
@@ -600,22 +602,22 @@ pub fn pair_pass(
         };
         crate::team::for_each(work.workers.iter_mut().zip(segments.iter()), run);
     }
-    // The per-thread sums added slot by slot, in parallel chunks, plus the body force.
+    // The per-thread sums added slot by slot, in parallel chunks, plus the body force; then
+    // `finish` on each chunk while its forces are in this core's cache.
     let len = chunk_len(n);
     let body_force = settings.body_force;
     work.total.resize(n, 0);
     let workers = &work.workers;
-    let chunks = p.fx.chunks_mut(len).zip(p.fy.chunks_mut(len)).zip(p.kind.chunks(len));
-    let chunks = chunks.zip(rate.chunks_mut(len)).zip(work.total.chunks_mut(len));
-    crate::team::for_each(chunks.enumerate(), |(c, ((((fx, fy), kind), rate), total))| {
-        let first = c * len;
+    let chunks = p.chunks(len).zip(rate.chunks_mut(len)).zip(work.total.chunks_mut(len));
+    crate::team::for_each(chunks, |((mut c, rate), total)| {
+        let first = c.offset;
         total_of(total, first, workers, |w| &w.sums.fx);
-        for q in 0..fx.len() {
-            fx[q] = total[q] as f64 / FIXED_SCALE + body_force[kind[q] as usize];
+        for q in 0..c.len() {
+            c.fx[q] = total[q] as f64 / FIXED_SCALE + body_force[c.kind[q] as usize];
         }
         total_of(total, first, workers, |w| &w.sums.fy);
-        for q in 0..fy.len() {
-            fy[q] = total[q] as f64 / FIXED_SCALE;
+        for q in 0..c.len() {
+            c.fy[q] = total[q] as f64 / FIXED_SCALE;
         }
         if substrate {
             total_of(total, first, workers, |w| &w.sums.dc);
@@ -623,6 +625,7 @@ pub fn pair_pass(
                 rate[q] = total[q] as f64 / FIXED_SCALE;
             }
         }
+        finish(&mut c);
     });
 }
 

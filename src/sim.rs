@@ -12,7 +12,7 @@ use crate::integrate;
 use crate::interactions::{PassSettings, Workspace, brute_force_forces, pair_pass};
 use crate::neighbours::{Drift, PairList, listed_pairs_within_cutoff};
 use crate::rng::{Stream, setup_rng};
-use crate::state::{ParticleKind, Particles, PermuteScratch, chunk_len};
+use crate::state::{Chunk, ParticleKind, Particles, PermuteScratch, chunk_len};
 use crate::substrate::{ExchangeParams, monod_uptake};
 use crate::team;
 use crate::walls::{Inlet, Walls, apply_boundaries};
@@ -245,7 +245,7 @@ impl Simulation {
     fn initial_forces(&mut self) {
         self.pred_vx.copy_from_slice(&self.particles.vx);
         self.pred_vy.copy_from_slice(&self.particles.vy);
-        self.compute_forces(self.drift());
+        self.compute_forces(self.drift(), |_| {});
     }
 
     /// The displacements since the last pair-list build, all particles in one chunk (the step
@@ -257,9 +257,10 @@ impl Simulation {
     /// Re-sorts storage and rebuilds the Verlet pair list when it is stale (`drift`: the
     /// bounding box of the displacements since its build, see [`PairList::stale_after`]), and
     /// evaluates the pair pass and body force at the current positions with the predicted
-    /// velocities; the noise is that of step `self.step`. The width-r_c cell list is left to be
-    /// built when spreading needs it.
-    fn compute_forces(&mut self, drift: Drift) {
+    /// velocities; the noise is that of step `self.step`; then `finish` on each chunk of
+    /// particles (see [`pair_pass`]). The width-r_c cell list is left to be built when spreading
+    /// needs it.
+    fn compute_forces(&mut self, drift: Drift, finish: impl Fn(&mut Chunk) + Sync) {
         // The positions have changed since the cell list was built.
         self.cells_current = false;
         let stale = self.pairs.stale_after(drift, &self.particles.x, &self.particles.y, &self.domain);
@@ -283,7 +284,8 @@ impl Simulation {
             settings.body_force[ParticleKind::Biofilm as usize] = self.biofilm_force;
         }
         let vel = (&self.pred_vx[..], &self.pred_vy[..]);
-        pair_pass(&self.pairs, &self.domain, &mut self.particles, vel, &settings, &mut self.rate, &mut self.work);
+        let (p, rate, work) = (&mut self.particles, &mut self.rate, &mut self.work);
+        pair_pass(&self.pairs, &self.domain, p, vel, &settings, rate, work, finish);
     }
 
     /// Largest difference [energy / r_c] between the pair forces of the pair-list pass (with the
@@ -295,7 +297,7 @@ impl Simulation {
         let mut p = self.particles.clone();
         let mut rate = vec![0.0; p.len()];
         let vel = (&self.pred_vx[..], &self.pred_vy[..]);
-        pair_pass(&self.pairs, &self.domain, &mut p, vel, &settings, &mut rate, &mut Workspace::default());
+        pair_pass(&self.pairs, &self.domain, &mut p, vel, &settings, &mut rate, &mut Workspace::default(), |_| {});
         let (bx, by) = brute_force_forces(&self.domain, &p, vel, &settings);
         let max_diff = (0..p.len()).map(|k| (p.fx[k] - bx[k]).abs().max((p.fy[k] - by[k]).abs())).fold(0.0, f64::max);
         let listed = listed_pairs_within_cutoff(&self.pairs, &p.x, &p.y, &p.id, &self.domain);
@@ -428,10 +430,9 @@ impl Simulation {
         self.budget.substrate_inflow += from_fine(inflow);
         self.step += 1;
         // 3. Pair list (rebuilt when stale), pair forces and substrate exchange rates at the new
-        //    positions.
-        self.compute_forces(drift);
-        // 4. Velocities, per chunk in parallel.
-        team::for_each(self.particles.chunks(len), |mut c| integrate::correct(&mut c, mobility, dt));
+        //    positions; 4. then the velocities, per chunk in parallel, in the phase that sums
+        //    the forces.
+        self.compute_forces(drift, |c| integrate::correct(c, mobility, dt));
         // 5. Substrate exchange, Monod uptake, growth and spreading.
         if self.exchange.is_some() {
             self.transport_and_react(dt);
@@ -459,7 +460,7 @@ impl Simulation {
     /// change (Eqs. 19-20) act. Used by validation cases on frozen configurations.
     pub fn advance_frozen(&mut self) {
         self.step += 1;
-        self.compute_forces(self.drift());
+        self.compute_forces(self.drift(), |_| {});
         self.transport_and_react(self.config.dpd.dt);
     }
 
@@ -526,7 +527,7 @@ impl Simulation {
                 count += 1;
             }
         }
-        self.compute_forces(self.drift());
+        self.compute_forces(self.drift(), |_| {});
         count
     }
 
