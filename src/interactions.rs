@@ -579,6 +579,7 @@ fn run_worker_dispatch(worker: &mut Worker, job: Job) {
 /// the integrator) and, when substrate is exchanged, the exchange rate into `rate` [1 / time].
 /// One worker per segment of the list, in parallel. Then, per chunk of particles in parallel,
 /// the sums and `finish` (the integrator's second half in a time step; nothing otherwise).
+#[allow(clippy::too_many_arguments)]
 pub fn pair_pass(
     list: &PairList,
     domain: &Domain,
@@ -612,12 +613,12 @@ pub fn pair_pass(
     crate::team::for_each(chunks, |((mut c, rate), total)| {
         let first = c.offset;
         total_of(total, first, workers, |w| &w.sums.fx);
-        for q in 0..c.len() {
-            c.fx[q] = total[q] as f64 / FIXED_SCALE + body_force[c.kind[q] as usize];
+        for ((f, t), kind) in c.fx.iter_mut().zip(&*total).zip(c.kind) {
+            *f = *t as f64 / FIXED_SCALE + body_force[*kind as usize];
         }
         total_of(total, first, workers, |w| &w.sums.fy);
-        for q in 0..c.len() {
-            c.fy[q] = total[q] as f64 / FIXED_SCALE;
+        for (f, t) in c.fy.iter_mut().zip(&*total) {
+            *f = *t as f64 / FIXED_SCALE;
         }
         if substrate {
             total_of(total, first, workers, |w| &w.sums.dc);
