@@ -7,6 +7,8 @@
 //! is bounce-back (both velocity components reversed), which gives no slip on average; specular
 //! reflection (normal component only) is available and gives slip (see the `poiseuille` case).
 
+use std::hint::select_unpredictable;
+
 use multiversion::multiversion;
 
 use crate::config::WallRule;
@@ -30,24 +32,41 @@ pub struct Inlet {
     pub concentration: f64,
 }
 
-/// Mirrors `y` into [0, width] and flips velocities by `rule`; returns whether it reflected.
-#[inline]
-fn reflect(y: &mut f64, v: (&mut f64, &mut f64), pv: (&mut f64, &mut f64), walls: &Walls) -> bool {
-    let mirrored = if *y < 0.0 {
-        -*y
-    } else if *y > walls.width {
-        2.0 * walls.width - *y
-    } else {
-        return false;
+/// One particle's velocity and predicted velocity [r_c / time].
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Velocities {
+    vx: f64,
+    vy: f64,
+    px: f64,
+    py: f64,
+}
+
+/// Mirrors `y` into [0, width] when it lies outside and flips the velocities by `rule`; returns
+/// the new y and velocities. Written as selects, for the vectorised loop of
+/// [`apply_boundaries`].
+#[inline(always)]
+fn reflect(y: f64, v: Velocities, walls: &Walls) -> (f64, Velocities) {
+    let (below, above) = (y < 0.0, y > walls.width);
+    let reflects = below | above;
+    let mirrored = if below { -y } else { 2.0 * walls.width - y };
+    let y = select_unpredictable(reflects, mirrored.clamp(0.0, walls.width), y);
+    let flip_x = reflects & (walls.rule == WallRule::BounceBack);
+    let v = Velocities {
+        vx: select_unpredictable(flip_x, -v.vx, v.vx),
+        vy: select_unpredictable(reflects, -v.vy, v.vy),
+        px: select_unpredictable(flip_x, -v.px, v.px),
+        py: select_unpredictable(reflects, -v.py, v.py),
     };
-    *y = mirrored.clamp(0.0, walls.width);
-    *v.1 = -*v.1;
-    *pv.1 = -*pv.1;
-    if walls.rule == WallRule::BounceBack {
-        *v.0 = -*v.0;
-        *pv.0 = -*pv.0;
-    }
-    true
+    (y, v)
+}
+
+/// `x` wrapped into [0, `l`) once: x - l from x >= l, x + l from x < 0 (0 where that rounds up
+/// to l). Written as selects.
+#[inline(always)]
+fn wrap(x: f64, l: f64) -> f64 {
+    let raised = x + l;
+    let raised = select_unpredictable(raised >= l, 0.0, raised);
+    select_unpredictable(x >= l, x - l, select_unpredictable(x < 0.0, raised, x))
 }
 
 /// Applies the boundaries to every mobile particle of `p` after it moved: periodic wrap in x
@@ -69,40 +88,33 @@ pub fn apply_boundaries(
     inlet: Option<&Inlet>,
 ) -> i128 {
     let (px, py) = pred;
-    assert!(px.len() == p.len() && py.len() == p.len(), "predicted velocities for another chunk");
+    let n = p.len();
+    assert!(px.len() == n && py.len() == n, "predicted velocities for another chunk");
+    let (x, y, vx, vy, kind) = (&mut p.x[..n], &mut p.y[..n], &mut p.vx[..n], &mut p.vy[..n], &p.kind[..n]);
+    // The inlet first (a rare branch), before the positions wrap.
     let mut inflow = 0;
-    for k in 0..p.len() {
-        if !mobility.moves(p.kind[k]) {
-            continue;
-        }
-        if p.x[k] >= lx {
-            p.x[k] -= lx;
-            if let Some(inlet) = inlet
-                && p.kind[k] == ParticleKind::Fluid
-            {
-                inflow += to_fine(inlet.concentration - p.c_s[k]);
-                p.c_s[k] = inlet.concentration;
-            }
-        } else if p.x[k] < 0.0 {
-            p.x[k] += lx;
-            if p.x[k] >= lx {
-                p.x[k] = 0.0;
+    if let Some(inlet) = inlet {
+        let c_s = &mut p.c_s[..n];
+        for k in 0..n {
+            if x[k] >= lx && kind[k] == ParticleKind::Fluid {
+                inflow += to_fine(inlet.concentration - c_s[k]);
+                c_s[k] = inlet.concentration;
             }
         }
+    }
+    // Then every mobile particle, in selects so that the loop vectorises.
+    for k in 0..n {
+        let moves = mobility.moves(kind[k]);
+        x[k] = select_unpredictable(moves, wrap(x[k], lx), x[k]);
         match walls {
             Some(w) => {
-                reflect(&mut p.y[k], (&mut p.vx[k], &mut p.vy[k]), (&mut px[k], &mut py[k]), w);
+                let v = Velocities { vx: vx[k], vy: vy[k], px: px[k], py: py[k] };
+                let (y_new, v_new) = reflect(y[k], v, w);
+                y[k] = select_unpredictable(moves, y_new, y[k]);
+                let v = if moves { v_new } else { v };
+                (vx[k], vy[k], px[k], py[k]) = (v.vx, v.vy, v.px, v.py);
             }
-            None => {
-                if p.y[k] >= ly {
-                    p.y[k] -= ly;
-                } else if p.y[k] < 0.0 {
-                    p.y[k] += ly;
-                    if p.y[k] >= ly {
-                        p.y[k] = 0.0;
-                    }
-                }
-            }
+            None => y[k] = select_unpredictable(moves, wrap(y[k], ly), y[k]),
         }
     }
     inflow
@@ -116,13 +128,22 @@ mod tests {
     fn bounce_back_reverses_both_components_specular_only_the_normal() {
         for (rule, vx_after) in [(WallRule::BounceBack, -1.0), (WallRule::Specular, 1.0)] {
             let walls = Walls { width: 20.0, rule };
-            let (mut y, mut vx, mut vy, mut px, mut py) = (-0.1, 1.0, -2.0, 1.0, -2.0);
-            assert!(reflect(&mut y, (&mut vx, &mut vy), (&mut px, &mut py), &walls));
+            let v = Velocities { vx: 1.0, vy: -2.0, px: 1.0, py: -2.0 };
+            let (y, v) = reflect(-0.1, v, &walls);
             assert!((y - 0.1).abs() < 1e-15);
-            assert_eq!((vx, vy, px, py), (vx_after, 2.0, vx_after, 2.0));
-            let mut y_top = 20.3;
-            reflect(&mut y_top, (&mut vx, &mut vy), (&mut px, &mut py), &walls);
+            assert_eq!(v, Velocities { vx: vx_after, vy: 2.0, px: vx_after, py: 2.0 });
+            let (y_top, _) = reflect(20.3, v, &walls);
             assert!((y_top - 19.7).abs() < 1e-12);
+            assert_eq!(reflect(5.0, v, &walls), (5.0, v), "inside: untouched");
         }
+    }
+
+    #[test]
+    fn wrap_brings_positions_into_the_box_once() {
+        assert_eq!(wrap(10.5, 10.0), 0.5);
+        assert_eq!(wrap(-0.5, 10.0), 9.5);
+        assert_eq!(wrap(3.0, 10.0), 3.0);
+        // -1e-17 + 10 rounds to 10, outside [0, 10): it becomes 0.
+        assert_eq!(wrap(-1e-17, 10.0), 0.0);
     }
 }
