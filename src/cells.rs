@@ -6,6 +6,9 @@
 //! (half stencil) and is handed to the kernels in its canonical orientation: the particle with the
 //! smaller id first. That orientation, not storage order, fixes every sign and rounding.
 
+use multiversion::multiversion;
+
+use crate::state::chunk_len;
 use std::ops::Range;
 
 /// The simulation box: x in [0, lx) always periodic; y in [y0, y0 + ly), periodic or bounded.
@@ -136,10 +139,17 @@ impl CellList {
         self.cell_of.resize(n, 0);
         self.members.resize(n, 0);
         self.start.iter_mut().for_each(|s| *s = 0);
-        for k in 0..n {
-            let c = self.cell_index(x[k], y[k]);
-            self.cell_of[k] = c as u32;
-            self.start[c + 1] += 1;
+        // The cells of the particles in parallel chunks (a loop that vectorises), then the
+        // counting sort.
+        let len = chunk_len(n);
+        let mut cell_of = std::mem::take(&mut self.cell_of);
+        let grid = &*self;
+        crate::team::for_each(cell_of.chunks_mut(len).zip(x.chunks(len)).zip(y.chunks(len)), |((cells, x), y)| {
+            cell_indices(grid, x, y, cells)
+        });
+        self.cell_of = cell_of;
+        for &c in &self.cell_of {
+            self.start[c as usize + 1] += 1;
         }
         for c in 0..ncell {
             self.start[c + 1] += self.start[c];
@@ -192,28 +202,29 @@ impl CellList {
 
     /// The home cells (ranges of cell indices, row by row) split into at most `parts`
     /// contiguous blocks of nearly equal work for the threaded traversal: each home cell weighs
-    /// its candidate pairs, n_home (n_home / 2 + the particles of its stencil neighbours), and
-    /// a block ends where the running weight passes its share. The blocks cover every cell once,
-    /// in order.
+    /// its candidate pairs, n_home (n_home + 2 n_neighbours) / 2 with n_neighbours the particles
+    /// of its stencil neighbours, and a block ends where the running weight passes its share.
+    /// The blocks cover every cell once, in order.
     pub fn balanced_blocks(&self, parts: usize) -> Vec<Range<usize>> {
         let ncell = self.nx * self.ny;
         let parts = parts.clamp(1, ncell.max(1));
-        let mut weight = Vec::with_capacity(ncell);
-        self.for_each_home_cell(0..ncell, |home, others| {
-            let n = home.len() as f64;
-            weight.push(n * (0.5 * n + others.iter().map(|o| o.len() as f64).sum::<f64>()));
-        });
-        let total: f64 = weight.iter().sum();
+        // Twice the candidate pairs, in integers.
+        let weight = |home: Range<usize>, others: &[Range<usize>]| {
+            home.len() * (home.len() + 2 * others.iter().map(|o| o.len()).sum::<usize>())
+        };
+        let mut total = 0;
+        self.for_each_home_cell(0..ncell, |home, others| total += weight(home, others));
         let mut blocks = Vec::with_capacity(parts);
-        let (mut start, mut running) = (0, 0.0);
-        for (c, w) in weight.iter().enumerate() {
-            running += w;
+        let (mut start, mut running, mut c) = (0, 0, 0);
+        self.for_each_home_cell(0..ncell, |home, others| {
+            running += weight(home, others);
+            c += 1;
             let k = blocks.len() + 1;
-            if k < parts && running >= total * k as f64 / parts as f64 {
-                blocks.push(start..c + 1);
-                start = c + 1;
+            if k < parts && running * parts >= total * k {
+                blocks.push(start..c);
+                start = c;
             }
-        }
+        });
         blocks.push(start..ncell);
         blocks
     }
@@ -228,28 +239,38 @@ impl CellList {
     /// both traverse it.
     #[inline]
     pub fn for_each_home_cell(&self, homes: Range<usize>, mut visit: impl FnMut(Range<usize>, &[Range<usize>])) {
-        let nx = self.nx as isize;
-        const STENCIL: [(isize, isize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
+        let (nx, ny) = (self.nx, self.ny);
+        const STENCIL: [(isize, usize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
         let range = |c: usize| self.start[c] as usize..self.start[c + 1] as usize;
         let mut others: [Range<usize>; 4] = Default::default();
+        // The column and row of the home cell, advanced without divisions.
+        let (mut cx, mut cy) = (homes.start % nx.max(1), homes.start / nx.max(1));
         for c in homes {
-            let (cx, cy) = (c % self.nx, c / self.nx);
             let mut count = 0;
             for (ox, oy) in STENCIL {
-                let ny = cy as isize + oy;
-                let ny = if ny >= self.ny as isize {
+                let mut row = cy + oy;
+                if row >= ny {
                     if !self.periodic_y {
                         continue;
                     }
-                    ny - self.ny as isize
+                    row -= ny;
+                }
+                let column = cx as isize + ox;
+                let column = if column < 0 {
+                    column + nx as isize
+                } else if column >= nx as isize {
+                    column - nx as isize
                 } else {
-                    ny
+                    column
                 };
-                let ncx = (cx as isize + ox).rem_euclid(nx);
-                others[count] = range(ny as usize * self.nx + ncx as usize);
+                others[count] = range(row * nx + column as usize);
                 count += 1;
             }
             visit(range(c), &others[..count]);
+            cx += 1;
+            if cx == nx {
+                (cx, cy) = (0, cy + 1);
+            }
         }
     }
 
@@ -357,6 +378,16 @@ pub fn cell_list_pairs(cells: &CellList, x: &[f64], y: &[f64], id: &[u32], domai
     pairs
 }
 
+/// [`CellList::cell_index`] of each position (`x`, `y`) into `cells`.
+#[multiversion(targets("x86_64+avx2"))]
+fn cell_indices(grid: &CellList, x: &[f64], y: &[f64], cells: &mut [u32]) {
+    let n = cells.len();
+    let (x, y) = (&x[..n], &y[..n]);
+    for k in 0..n {
+        cells[k] = grid.cell_index(x[k], y[k]) as u32;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -398,7 +429,7 @@ mod tests {
             let mut w = 0.0;
             cells.for_each_home_cell(block.clone(), |home, others| {
                 let n = home.len() as f64;
-                w += n * (0.5 * n + others.iter().map(|o| o.len() as f64).sum::<f64>());
+                w += n * (n + 2.0 * others.iter().map(|o| o.len() as f64).sum::<f64>());
             });
             w
         };
