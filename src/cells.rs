@@ -201,31 +201,27 @@ impl CellList {
     }
 
     /// The home cells (ranges of cell indices, row by row) split into at most `parts`
-    /// contiguous blocks of nearly equal work for the threaded traversal: each home cell weighs
-    /// its candidate pairs, n_home (n_home + 2 n_neighbours) / 2 with n_neighbours the particles
-    /// of its stencil neighbours, and a block ends where the running weight passes its share.
-    /// The blocks cover every cell once, in order.
+    /// contiguous blocks holding nearly equal numbers of particles, for the threaded traversal
+    /// (found by bisection of the cells' start offsets). The blocks cover every cell once, in
+    /// order.
     pub fn balanced_blocks(&self, parts: usize) -> Vec<Range<usize>> {
         let ncell = self.nx * self.ny;
         let parts = parts.clamp(1, ncell.max(1));
-        // Twice the candidate pairs, in integers.
-        let weight = |home: Range<usize>, others: &[Range<usize>]| {
-            home.len() * (home.len() + 2 * others.iter().map(|o| o.len()).sum::<usize>())
-        };
-        let mut total = 0;
-        self.for_each_home_cell(0..ncell, |home, others| total += weight(home, others));
+        let total = self.start[ncell] as usize;
         let mut blocks = Vec::with_capacity(parts);
-        let (mut start, mut running, mut c) = (0, 0, 0);
-        self.for_each_home_cell(0..ncell, |home, others| {
-            running += weight(home, others);
-            c += 1;
-            let k = blocks.len() + 1;
-            if k < parts && running * parts >= total * k {
-                blocks.push(start..c);
-                start = c;
-            }
-        });
-        blocks.push(start..ncell);
+        let mut first = 0;
+        for k in 1..parts {
+            // The first cell boundary at or past k / parts of the particles.
+            let share = (k * total).div_ceil(parts);
+            let end = self.start[..=ncell].partition_point(|&s| (s as usize) < share).clamp(first, ncell);
+            blocks.push(first..end);
+            first = end;
+        }
+        blocks.push(first..ncell);
+        blocks.retain(|b| !b.is_empty());
+        if blocks.is_empty() {
+            blocks.push(0..ncell);
+        }
         blocks
     }
 
@@ -420,30 +416,25 @@ mod tests {
     }
 
     #[test]
-    fn balanced_blocks_cover_every_cell_once_with_nearly_equal_weight() {
+    fn balanced_blocks_cover_every_cell_once_with_nearly_equal_particle_counts() {
         let d = Domain { lx: 10.0, y0: 0.0, ly: 7.0, periodic_y: true };
         let (x, y, _) = random_points(400, &d, 3);
         let mut cells = CellList::new(&d);
         cells.build(&x, &y);
-        let weight = |block: &Range<usize>| {
-            let mut w = 0.0;
-            cells.for_each_home_cell(block.clone(), |home, others| {
-                let n = home.len() as f64;
-                w += n * (n + 2.0 * others.iter().map(|o| o.len() as f64).sum::<f64>());
-            });
-            w
-        };
+        let count = |block: &Range<usize>| block.clone().map(|c| cells.cell(c).len()).sum::<usize>();
+        let fullest = (0..70).map(|c| cells.cell(c).len()).max().unwrap();
         for parts in [1, 2, 3, 7] {
             let blocks = cells.balanced_blocks(parts);
             assert_eq!(blocks.len(), parts);
             assert_eq!(blocks.first().unwrap().start, 0);
             assert_eq!(blocks.last().unwrap().end, 70);
             assert!(blocks.windows(2).all(|w| w[0].end == w[1].start));
-            let weights: Vec<f64> = blocks.iter().map(weight).collect();
-            let (total, heaviest_cell) = (weight(&(0..70)), (0..70).map(|c| weight(&(c..c + 1))).fold(0.0, f64::max));
-            // Each block is within one cell's weight of its share.
-            assert!(weights.iter().all(|w| (w - total / parts as f64).abs() <= heaviest_cell + 1e-9), "{weights:?}");
+            // Each block is within one cell's particles of its share.
+            let counts: Vec<usize> = blocks.iter().map(count).collect();
+            assert!(counts.iter().all(|&n| n.abs_diff(400 / parts) <= fullest), "{counts:?}");
         }
-        assert!(cells.balanced_blocks(500).len() <= 70);
+        let many = cells.balanced_blocks(500);
+        assert!(many.len() <= 70 && many.iter().all(|b| !b.is_empty()));
+        assert_eq!(many.iter().map(count).sum::<usize>(), 400);
     }
 }
