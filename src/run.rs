@@ -142,7 +142,7 @@ fn drive(
     let mut last_report = sim.step * 10 / total.max(1);
     while sim.step < total {
         sim.advance();
-        sim.check_health()?;
+        sim.step_health()?;
         if sim.step.is_multiple_of(config.output.sample_every) {
             fields.sample(&sim.particles);
         }

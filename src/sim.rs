@@ -2,6 +2,7 @@
 
 use multiversion::multiversion;
 use std::borrow::Cow;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::biomass;
 use crate::cells::{CellList, Domain, brute_force_pairs};
@@ -82,6 +83,8 @@ pub struct Simulation {
     rate: Vec<f64>,
     /// The particles that spread this step, (id, slot) in order of id (scratch).
     spread_scratch: Vec<(u32, usize)>,
+    /// What the health test made during the last step found wrong (see [`Self::step_health`]).
+    step_failure: Option<String>,
     sort_scratch: PermuteScratch,
 }
 
@@ -169,6 +172,7 @@ impl Simulation {
             pred_vy: vec![0.0; n],
             rate: vec![0.0; n],
             spread_scratch: Vec::new(),
+            step_failure: None,
             sort_scratch: PermuteScratch::default(),
         }
     }
@@ -316,7 +320,7 @@ impl Simulation {
     /// particle inside the box, and fluid between the wall surfaces. The error names the step,
     /// the particle id and the quantity (of the first failing slot). The particles are scanned
     /// in parallel chunks by a branch-free test; only a chunk that fails is searched for the
-    /// message.
+    /// message. A run uses [`Self::step_health`], the same test made during the step.
     pub fn check_health(&self) -> Result<(), String> {
         let n = self.particles.len();
         let len = chunk_len(n);
@@ -333,12 +337,7 @@ impl Simulation {
             || None,
             |a: Option<usize>, b| a.or(b),
         );
-        match first_bad.and_then(|k| self.problem(k).map(|what| (k, what))) {
-            Some((k, what)) => {
-                Err(format!("blow-up at step {}: particle id {}: {what}", self.step, self.particles.id[k]))
-            }
-            None => Ok(()),
-        }
+        first_bad.and_then(|k| self.failure_from(k)).map_or(Ok(()), Err)
     }
 
     /// The runaway speed of [`Self::check_health`] [r_c / time].
@@ -360,20 +359,39 @@ impl Simulation {
     /// Whether every slot in `slots` passes the tests of [`Self::check_health`] (the same tests
     /// as [`Self::problem`]).
     fn all_healthy(&self, slots: std::ops::Range<usize>) -> bool {
-        use ParticleKind::*;
         let p = &self.particles;
+        let s = slots;
+        let (x, y, vx, vy) = (&p.x[s.clone()], &p.y[s.clone()], &p.vx[s.clone()], &p.vy[s.clone()]);
+        all_healthy(x, y, (vx, vy), (&p.c_s[s.clone()], &p.c_b[s.clone()]), &p.kind[s], &self.health_limits())
+    }
+
+    /// The limits of the health test.
+    fn health_limits(&self) -> HealthLimits {
+        use ParticleKind::*;
         debug_assert_eq!(self.allowed_y(Wall), self.allowed_y(Biofilm));
         let runaway = self.runaway_speed();
-        let limits = HealthLimits {
+        HealthLimits {
             lx: self.domain.lx,
             fluid_y: self.allowed_y(Fluid),
             other_y: self.allowed_y(Biofilm),
             mobility: self.mobility,
             runaway2: runaway * runaway,
-        };
-        let s = slots;
-        let (x, y, vx, vy) = (&p.x[s.clone()], &p.y[s.clone()], &p.vx[s.clone()], &p.vy[s.clone()]);
-        all_healthy(x, y, (vx, vy), (&p.c_s[s.clone()], &p.c_b[s.clone()]), &p.kind[s], &limits)
+        }
+    }
+
+    /// The error of the health test for the first failing slot at or after `from`, if any.
+    fn failure_from(&self, from: usize) -> Option<String> {
+        let k = (from..self.particles.len()).find(|&k| self.problem(k).is_some())?;
+        let what = self.problem(k)?;
+        Some(format!("blow-up at step {}: particle id {}: {what}", self.step, self.particles.id[k]))
+    }
+
+    /// The health test made while the last step ran ([`Self::advance`]), which costs no pass
+    /// of its own: the tests of [`Self::check_health`] on the positions and velocities after the
+    /// step and on c_s and c_b as the step found them (so a failure of the substrate or biomass
+    /// update shows one step later). Ok before the first step.
+    pub fn step_health(&self) -> Result<(), String> {
+        self.step_failure.clone().map_or(Ok(()), Err)
     }
 
     /// What is wrong with slot `k` for [`Self::check_health`], if anything.
@@ -430,9 +448,18 @@ impl Simulation {
         self.budget.substrate_inflow += from_fine(inflow);
         self.step += 1;
         // 3. Pair list (rebuilt when stale), pair forces and substrate exchange rates at the new
-        //    positions; 4. then the velocities, per chunk in parallel, in the phase that sums
-        //    the forces.
-        self.compute_forces(drift, |c| integrate::correct(c, mobility, dt));
+        //    positions; 4. then the velocities and the health test, per chunk in parallel, in
+        //    the phase that sums the forces (the first failing chunk is remembered).
+        let limits = self.health_limits();
+        let failing_chunk = AtomicUsize::new(usize::MAX);
+        self.compute_forces(drift, |c| {
+            integrate::correct(c, mobility, dt);
+            if !all_healthy(c.x, c.y, (c.vx, c.vy), (c.c_s, c.c_b), c.kind, &limits) {
+                failing_chunk.fetch_min(c.offset, Ordering::Relaxed);
+            }
+        });
+        let failing_chunk = failing_chunk.into_inner();
+        self.step_failure = (failing_chunk != usize::MAX).then(|| self.failure_from(failing_chunk)).flatten();
         // 5. Substrate exchange, Monod uptake, growth and spreading.
         if self.exchange.is_some() {
             self.transport_and_react(dt);
@@ -712,5 +739,25 @@ mod tests {
         let mut moved = sim.clone();
         moved.particles.y[wall] = -0.5;
         assert_eq!(moved.check_health(), Ok(()));
+    }
+
+    /// The test made during a step finds what the scan after it finds: nothing in a healthy
+    /// step, and the runaway particle when a velocity is spoilt before the step.
+    #[test]
+    fn step_health_reports_a_blow_up_of_the_step() {
+        let mut config = preset("poiseuille").expect("preset");
+        config.geometry.length = 12.0;
+        config.geometry.width = 6.0;
+        config.geometry.wall_relaxation = 0.1;
+        let mut sim = Simulation::new(&config).expect("simulation");
+        sim.advance();
+        assert_eq!((sim.step_health(), sim.check_health()), (Ok(()), Ok(())));
+        let k = (0..sim.particles.len()).find(|&k| sim.particles.kind[k] == ParticleKind::Fluid).expect("fluid");
+        let id = sim.particles.id[k];
+        sim.particles.vy[k] = 1e6;
+        sim.advance();
+        let err = sim.step_health().expect_err("runaway");
+        assert!(err.contains(&format!("particle id {id}:")) && err.contains(&format!("step {}", sim.step)), "{err}");
+        assert_eq!(Err(err), sim.check_health());
     }
 }

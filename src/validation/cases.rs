@@ -856,7 +856,7 @@ fn detachment_events(size: &toml::Table, s_bb: f64, s_bw: f64, seed: u64) -> Res
     let mut tracker = FragmentTracker::default();
     for _ in 0..total {
         sim.advance();
-        sim.check_health()?;
+        sim.step_health()?;
         if sim.step % every == 0 || sim.step == total {
             let b = &c.biofilm;
             let found = find_fragments(&sim.particles, &sim.cells(), &sim.domain, b.r_0, b.r_0_bw);
