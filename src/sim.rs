@@ -706,16 +706,21 @@ mod tests {
     use super::*;
     use crate::presets::preset;
 
+    /// The poiseuille channel shrunk to 12 x 6 (walls relaxed for 0.1).
+    fn small_channel() -> Simulation {
+        let mut config = preset("poiseuille").expect("preset");
+        config.geometry.length = 12.0;
+        config.geometry.width = 6.0;
+        config.geometry.wall_relaxation = 0.1;
+        Simulation::new(&config).expect("simulation")
+    }
+
     /// Each test of the health check fails on its own, the message names the first failing
     /// particle (lowest slot) and the quantity, and an immobile wall particle outside the
     /// fluid's range is not a failure.
     #[test]
     fn health_check_finds_the_first_bad_particle_of_each_kind_of_failure() {
-        let mut config = preset("poiseuille").expect("preset");
-        config.geometry.length = 12.0;
-        config.geometry.width = 6.0;
-        config.geometry.wall_relaxation = 0.1;
-        let sim = Simulation::new(&config).expect("simulation");
+        let sim = small_channel();
         assert_eq!(sim.check_health(), Ok(()));
         let fluid: Vec<usize> =
             (0..sim.particles.len()).filter(|&k| sim.particles.kind[k] == ParticleKind::Fluid).collect();
@@ -745,11 +750,7 @@ mod tests {
     /// step, and the runaway particle when a velocity is spoilt before the step.
     #[test]
     fn step_health_reports_a_blow_up_of_the_step() {
-        let mut config = preset("poiseuille").expect("preset");
-        config.geometry.length = 12.0;
-        config.geometry.width = 6.0;
-        config.geometry.wall_relaxation = 0.1;
-        let mut sim = Simulation::new(&config).expect("simulation");
+        let mut sim = small_channel();
         sim.advance();
         assert_eq!((sim.step_health(), sim.check_health()), (Ok(()), Ok(())));
         let k = (0..sim.particles.len()).find(|&k| sim.particles.kind[k] == ParticleKind::Fluid).expect("fluid");
