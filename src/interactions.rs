@@ -284,7 +284,6 @@ fn exchange_lanes(
 /// (ids, velocity difference, kinds' coefficients, concentrations) into `batch`, and pads the
 /// last group of lanes with pairs that exert no force and exchange nothing.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn gather_pairs(
     batch: &mut Batch,
     p: &Particles,
