@@ -27,7 +27,8 @@ const WORD_FORCE: usize = 0;
 const WORD_SUBSTRATE: usize = 1;
 
 /// Listed pairs examined per block: the block's pairs within r_c are gathered into a short
-/// buffer (which stays in the L1 cache) and then handed to the kernels `LANES` at a time.
+/// buffer (some tens of kilobytes, which stays in the core's caches) and then handed to the
+/// kernels `LANES` at a time.
 const BLOCK: usize = 512;
 
 /// The pairs within r_c of one block of the list, in canonical orientation, as lane-ready
@@ -36,8 +37,8 @@ const BLOCK: usize = 512;
 /// out (beyond them, stale values are never read).
 ///
 /// The block is worked in three passes (gather, kernels, scatter) rather than `LANES` pairs at a
-/// time through all three, so that the kernels' vector loads read values stored long before:
-/// loading a vector from scalar stores still in flight stalls the core.
+/// time through all three: each loop keeps only a few arrays live, and the kernels' vector loads
+/// read values stored well before (a vector load from scalar stores still in flight stalls).
 #[derive(Clone, Debug)]
 struct Batch {
     /// Slots of the smaller-id and the larger-id particle.
