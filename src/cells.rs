@@ -139,8 +139,7 @@ impl CellList {
         self.cell_of.resize(n, 0);
         self.members.resize(n, 0);
         self.start.iter_mut().for_each(|s| *s = 0);
-        // The cells of the particles in parallel chunks (a loop that vectorises), then the
-        // counting sort.
+        // The cells of the particles in parallel chunks, then the counting sort.
         let len = chunk_len(n);
         let mut cell_of = std::mem::take(&mut self.cell_of);
         let grid = &*self;
@@ -218,10 +217,8 @@ impl CellList {
             first = end;
         }
         blocks.push(first..ncell);
+        // Shares that fall in one cell leave empty blocks (never all: there are >= 3 cells).
         blocks.retain(|b| !b.is_empty());
-        if blocks.is_empty() {
-            blocks.push(0..ncell);
-        }
         blocks
     }
 
@@ -240,7 +237,7 @@ impl CellList {
         let range = |c: usize| self.start[c] as usize..self.start[c + 1] as usize;
         let mut others: [Range<usize>; 4] = Default::default();
         // The column and row of the home cell, advanced without divisions.
-        let (mut cx, mut cy) = (homes.start % nx.max(1), homes.start / nx.max(1));
+        let (mut cx, mut cy) = (homes.start % nx, homes.start / nx);
         for c in homes {
             let mut count = 0;
             for (ox, oy) in STENCIL {

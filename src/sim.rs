@@ -324,20 +324,16 @@ impl Simulation {
     pub fn check_health(&self) -> Result<(), String> {
         let n = self.particles.len();
         let len = chunk_len(n);
-        let first_bad = team::map_reduce(
+        let failing_chunk = team::map_reduce(
             0..n.div_ceil(len),
             |c| {
                 let slots = c * len..((c + 1) * len).min(n);
-                if self.all_healthy(slots.clone()) {
-                    None
-                } else {
-                    slots.into_iter().find(|&k| self.problem(k).is_some())
-                }
+                (!self.all_healthy(slots.clone())).then_some(slots.start)
             },
             || None,
             |a: Option<usize>, b| a.or(b),
         );
-        first_bad.and_then(|k| self.failure_from(k)).map_or(Ok(()), Err)
+        failing_chunk.and_then(|start| self.failure_from(start)).map_or(Ok(()), Err)
     }
 
     /// The runaway speed of [`Self::check_health`] [r_c / time].
@@ -381,8 +377,7 @@ impl Simulation {
 
     /// The error of the health test for the first failing slot at or after `from`, if any.
     fn failure_from(&self, from: usize) -> Option<String> {
-        let k = (from..self.particles.len()).find(|&k| self.problem(k).is_some())?;
-        let what = self.problem(k)?;
+        let (k, what) = (from..self.particles.len()).find_map(|k| self.problem(k).map(|what| (k, what)))?;
         Some(format!("blow-up at step {}: particle id {}: {what}", self.step, self.particles.id[k]))
     }
 
