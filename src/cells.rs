@@ -89,6 +89,8 @@ pub struct CellList {
     cell_of: Vec<u32>,
     /// Next free place per cell during the sort (scratch).
     cursor: Vec<u32>,
+    /// Scratch of [`Self::balanced_blocks`]: candidate pairs of the home cells before each cell.
+    cumulative: Vec<u64>,
 }
 
 impl CellList {
@@ -116,6 +118,7 @@ impl CellList {
             members: Vec::new(),
             cell_of: Vec::new(),
             cursor: Vec::new(),
+            cumulative: Vec::new(),
         }
     }
 
@@ -162,6 +165,15 @@ impl CellList {
         }
     }
 
+    /// Tells the list that storage was just permuted by [`Self::cell_order`] (new slot k holds
+    /// old slot `cell_order()[k]`), so that the slots are now in cell order: the cells keep
+    /// their ranges and slot k is the k-th in order.
+    pub fn relabel_as_sorted(&mut self) {
+        for (k, m) in self.members.iter_mut().enumerate() {
+            *m = k as u32;
+        }
+    }
+
     /// Storage slots in cell order: the permutation that sorts particles for locality.
     pub fn cell_order(&self) -> &[u32] {
         &self.members
@@ -200,23 +212,42 @@ impl CellList {
     }
 
     /// The home cells (ranges of cell indices, row by row) split into at most `parts`
-    /// contiguous blocks holding nearly equal numbers of particles, for the threaded traversal
-    /// (found by bisection of the cells' start offsets). The blocks cover every cell once, in
-    /// order.
-    pub fn balanced_blocks(&self, parts: usize) -> Vec<Range<usize>> {
+    /// contiguous blocks with nearly equal numbers of candidate pairs, for the threaded
+    /// traversal. A home cell of n particles has n (n - 1) / 2 candidates inside it and n m with
+    /// each stencil neighbour of m particles; counting them per cell (not per particle) costs one
+    /// pass over the cells. Weighting by candidates rather than by particles matters in a
+    /// channel: the top row has no neighbours above, so blocks of equal particle counts leave
+    /// the lowest block about one row's worth of pairs more (6% in the paper channel on two
+    /// threads). The blocks are found by bisection of the cumulative counts and cover every cell
+    /// once, in order.
+    pub fn balanced_blocks(&mut self, parts: usize) -> Vec<Range<usize>> {
         let ncell = self.nx * self.ny;
         let parts = parts.clamp(1, ncell.max(1));
-        let total = self.start[ncell] as usize;
+        if parts == 1 {
+            // One block: nothing to weigh.
+            return std::iter::once(0..ncell).collect();
+        }
+        let mut cumulative = std::mem::take(&mut self.cumulative);
+        cumulative.clear();
+        cumulative.push(0);
+        let mut total = 0u64;
+        self.for_each_home_cell(0..ncell, |home, others| {
+            let n = home.len() as u64;
+            let across: u64 = others.iter().map(|o| o.len() as u64).sum();
+            total += n * n.saturating_sub(1) / 2 + n * across;
+            cumulative.push(total);
+        });
         let mut blocks = Vec::with_capacity(parts);
         let mut first = 0;
         for k in 1..parts {
-            // The first cell boundary at or past k / parts of the particles.
-            let share = (k * total).div_ceil(parts);
-            let end = self.start[..=ncell].partition_point(|&s| (s as usize) < share).clamp(first, ncell);
+            // The first cell boundary at or past k / parts of the candidates.
+            let share = (k as u64 * total).div_ceil(parts as u64);
+            let end = cumulative.partition_point(|&w| w < share).clamp(first, ncell);
             blocks.push(first..end);
             first = end;
         }
         blocks.push(first..ncell);
+        self.cumulative = cumulative;
         // Shares that fall in one cell leave empty blocks (never all: there are >= 3 cells).
         blocks.retain(|b| !b.is_empty());
         blocks
@@ -413,25 +444,41 @@ mod tests {
     }
 
     #[test]
-    fn balanced_blocks_cover_every_cell_once_with_nearly_equal_particle_counts() {
-        let d = Domain { lx: 10.0, y0: 0.0, ly: 7.0, periodic_y: true };
-        let (x, y, _) = random_points(400, &d, 3);
-        let mut cells = CellList::new(&d);
-        cells.build(&x, &y);
-        let count = |block: &Range<usize>| block.clone().map(|c| cells.cell(c).len()).sum::<usize>();
-        let fullest = (0..70).map(|c| cells.cell(c).len()).max().unwrap();
-        for parts in [1, 2, 3, 7] {
-            let blocks = cells.balanced_blocks(parts);
-            assert_eq!(blocks.len(), parts);
-            assert_eq!(blocks.first().unwrap().start, 0);
-            assert_eq!(blocks.last().unwrap().end, 70);
-            assert!(blocks.windows(2).all(|w| w[0].end == w[1].start));
-            // Each block is within one cell's particles of its share.
-            let counts: Vec<usize> = blocks.iter().map(count).collect();
-            assert!(counts.iter().all(|&n| n.abs_diff(400 / parts) <= fullest), "{counts:?}");
+    fn balanced_blocks_cover_every_cell_once_with_nearly_equal_candidate_counts() {
+        for d in [
+            Domain { lx: 10.0, y0: 0.0, ly: 7.0, periodic_y: true },
+            Domain { lx: 10.0, y0: -1.0, ly: 9.0, periodic_y: false },
+        ] {
+            let (x, y, _) = random_points(400, &d, 3);
+            let mut cells = CellList::new(&d);
+            cells.build(&x, &y);
+            let ncell = cells.nx * cells.ny;
+            // Candidate pairs per home cell, counted over the cell pairs of the stencil.
+            // (Each home cell is visited first alone, then with each of its neighbours.)
+            let mut weight = Vec::with_capacity(ncell);
+            cells.for_each_cell_pair_in_rows(0..cells.ny, |home, other| {
+                let n = home.len();
+                match other {
+                    None => weight.push(n * n.saturating_sub(1) / 2),
+                    Some(o) => *weight.last_mut().unwrap() += n * o.len(),
+                }
+            });
+            assert_eq!(weight.len(), ncell);
+            let total: usize = weight.iter().sum();
+            let heaviest = *weight.iter().max().unwrap();
+            for parts in [1, 2, 3, 7] {
+                let blocks = cells.balanced_blocks(parts);
+                assert_eq!(blocks.len(), parts);
+                assert_eq!(blocks.first().unwrap().start, 0);
+                assert_eq!(blocks.last().unwrap().end, ncell);
+                assert!(blocks.windows(2).all(|w| w[0].end == w[1].start));
+                // Each block is within one cell's candidates of its share.
+                let counts: Vec<usize> = blocks.iter().map(|b| weight[b.clone()].iter().sum()).collect();
+                assert!(counts.iter().all(|&n| n.abs_diff(total / parts) <= heaviest), "{counts:?}");
+            }
+            let many = cells.balanced_blocks(500);
+            assert!(many.len() <= ncell && many.iter().all(|b| !b.is_empty()));
+            assert_eq!(many.iter().map(|b| weight[b.clone()].iter().sum::<usize>()).sum::<usize>(), total);
         }
-        let many = cells.balanced_blocks(500);
-        assert!(many.len() <= 70 && many.iter().all(|b| !b.is_empty()));
-        assert_eq!(many.iter().map(count).sum::<usize>(), 400);
     }
 }

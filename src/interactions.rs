@@ -18,7 +18,7 @@ use crate::fixed::{FIXED_SCALE, to_fixed_lanes};
 use crate::forces::{PairCoefficients, PairTable, dpd_pair};
 use crate::neighbours::{PairList, Segment};
 use crate::rng::{LANES, Stream, pair_words, pair_words_lanes, unit_variance};
-use crate::state::{Chunk, ParticleKind, Particles, chunk_len};
+use crate::state::{Chunk, PIECE, ParticleKind, Particles, chunk_len};
 use crate::substrate::{ExchangeParams, exchange_pair};
 
 /// Word of the pair's Philox block used for the random force of Eq. (18).
@@ -610,23 +610,26 @@ pub fn pair_pass(
     work.total.resize(n, 0);
     let workers = &work.workers;
     let chunks = p.chunks(len).zip(rate.chunks_mut(len)).zip(work.total.chunks_mut(len));
-    crate::team::for_each(chunks, |((mut c, rate), total)| {
-        let first = c.offset;
-        total_of(total, first, workers, |w| &w.sums.fx);
-        for ((f, t), kind) in c.fx.iter_mut().zip(&*total).zip(c.kind) {
-            *f = *t as f64 / FIXED_SCALE + body_force[*kind as usize];
-        }
-        total_of(total, first, workers, |w| &w.sums.fy);
-        for (f, t) in c.fy.iter_mut().zip(&*total) {
-            *f = *t as f64 / FIXED_SCALE;
-        }
-        if substrate {
-            total_of(total, first, workers, |w| &w.sums.dc);
-            for q in 0..rate.len() {
-                rate[q] = total[q] as f64 / FIXED_SCALE;
+    crate::team::for_each(chunks, |((c, rate), total)| {
+        // Piece by piece, so that the sums, the forces and what `finish` reads stay in cache.
+        for (mut c, rate) in c.pieces(PIECE).zip(rate.chunks_mut(PIECE)) {
+            let (first, total) = (c.offset, &mut total[..c.len()]);
+            total_of(total, first, workers, |w| &w.sums.fx);
+            for ((f, t), kind) in c.fx.iter_mut().zip(&*total).zip(c.kind) {
+                *f = *t as f64 / FIXED_SCALE + body_force[*kind as usize];
             }
+            total_of(total, first, workers, |w| &w.sums.fy);
+            for (f, t) in c.fy.iter_mut().zip(&*total) {
+                *f = *t as f64 / FIXED_SCALE;
+            }
+            if substrate {
+                total_of(total, first, workers, |w| &w.sums.dc);
+                for q in 0..rate.len() {
+                    rate[q] = total[q] as f64 / FIXED_SCALE;
+                }
+            }
+            finish(&mut c);
         }
-        finish(&mut c);
     });
 }
 

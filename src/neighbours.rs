@@ -312,6 +312,9 @@ pub struct PairList {
     y_ref: Vec<f64>,
     /// Whether the list belongs to the current storage order.
     valid: bool,
+    /// Whether `cells` already holds the current positions in the current storage order (after
+    /// [`Self::storage_sorted`]), so that the next rebuild need not sort them again.
+    cells_current: bool,
     /// Rebuilds so far.
     generation: u64,
 }
@@ -339,6 +342,7 @@ impl PairList {
             x_ref: Vec::new(),
             y_ref: Vec::new(),
             valid: false,
+            cells_current: false,
             generation: 0,
         }
     }
@@ -376,6 +380,23 @@ impl PairList {
     /// Marks the list stale (storage was permuted or replaced): the next `update` rebuilds.
     pub fn invalidate(&mut self) {
         self.valid = false;
+        self.cells_current = false;
+    }
+
+    /// The permutation that sorts storage by this list's cells at positions (`x`, `y`): new slot
+    /// k takes old slot `order[k]`. After permuting storage by it, call [`Self::storage_sorted`]
+    /// before the positions change, and the next rebuild reuses this sort.
+    pub fn sorting_order(&mut self, x: &[f64], y: &[f64]) -> &[u32] {
+        self.cells.build(x, y);
+        self.cells.cell_order()
+    }
+
+    /// Storage has just been permuted by [`Self::sorting_order`] (and nothing has moved): the
+    /// list is stale, and its cells, relabelled, already sort the new storage for the rebuild.
+    pub fn storage_sorted(&mut self) {
+        self.invalidate();
+        self.cells.relabel_as_sorted();
+        self.cells_current = true;
     }
 
     /// Makes the list hold every pair within r_c at positions (`x`, `y`), rebuilding it if it is
@@ -393,7 +414,9 @@ impl PairList {
 
     /// Rebuilds the list at positions (`x`, `y`) unconditionally (see [`Self::update`]).
     pub fn rebuild(&mut self, x: &[f64], y: &[f64], id: &[u32], kind: &[ParticleKind], domain: &Domain) {
-        self.cells.build(x, y);
+        if !std::mem::take(&mut self.cells_current) {
+            self.cells.build(x, y);
+        }
         // Positions, ids and wall flags in cell order, so that the candidate loops read
         // contiguous memory.
         // The copies run in parallel chunks, with the positions kept for the displacement test.
@@ -620,6 +643,32 @@ mod tests {
                 assert_eq!(scalar.window, segment.window);
             }
         }
+    }
+
+    /// Storage permuted by the list's own sorting order: the rebuild that reuses that sort
+    /// lists the brute-force pairs, with the slots of the new storage, and the storage is in
+    /// cell order (the build's sorted copy is the storage itself).
+    #[test]
+    fn rebuild_after_sorting_storage_by_the_list_cells_lists_the_brute_force_pairs() {
+        let d = Domain { lx: 12.3, y0: -1.0, ly: 7.5, periodic_y: false };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let n = (4.0 * d.lx * d.ly) as usize;
+        let mut x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
+        let mut y: Vec<f64> = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
+        let mut id: Vec<u32> = (0..n as u32).map(|k| (k * 7919) % n as u32).collect();
+        let kind = vec![ParticleKind::Fluid; n];
+        let mut list = PairList::new(&d, 0.3);
+        list.rebuild(&x, &y, &id, &kind, &d);
+        let order = list.sorting_order(&x, &y).to_vec();
+        assert_ne!(order, (0..n as u32).collect::<Vec<_>>(), "random points start unsorted");
+        let permute = |v: &[f64]| order.iter().map(|&k| v[k as usize]).collect::<Vec<f64>>();
+        (x, y) = (permute(&x), permute(&y));
+        id = order.iter().map(|&k| id[k as usize]).collect();
+        list.storage_sorted();
+        assert!(list.stale(&x, &y, &d), "the permuted storage needs a new list");
+        list.rebuild(&x, &y, &id, &kind, &d);
+        assert_eq!(list.sorted.x, x);
+        assert_eq!(within_cutoff(&list, &x, &y, &id, &d), brute_force_pairs(&x, &y, &id, &d));
     }
 
     #[test]

@@ -13,7 +13,7 @@ use crate::integrate;
 use crate::interactions::{PassSettings, Workspace, brute_force_forces, pair_pass};
 use crate::neighbours::{Drift, PairList, listed_pairs_within_cutoff};
 use crate::rng::{Stream, setup_rng};
-use crate::state::{Chunk, ParticleKind, Particles, PermuteScratch, chunk_len};
+use crate::state::{Chunk, PIECE, ParticleKind, Particles, PermuteScratch, apply_permutation, chunk_len};
 use crate::substrate::{ExchangeParams, monod_uptake};
 use crate::team;
 use crate::walls::{Inlet, Walls, apply_boundaries};
@@ -272,10 +272,15 @@ impl Simulation {
             && self.particles.len() >= RESORT_AT_REBUILD
             && self.pairs.generation().is_multiple_of(REBUILDS_PER_RESORT)
         {
-            // In large systems storage is re-sorted by cell before every few rebuilds of the
-            // pair list, so that the build and the pair pass walk memory nearly in order
-            // (results do not depend on it).
-            self.resort();
+            // In large systems storage is re-sorted by the pair list's cells before every few
+            // rebuilds, so that the build and the pair pass walk memory nearly in order (results
+            // do not depend on it); the rebuild then reuses that sort.
+            let mut order = std::mem::take(&mut self.sort_scratch.order);
+            order.clear();
+            order.extend_from_slice(self.pairs.sorting_order(&self.particles.x, &self.particles.y));
+            self.permute_storage(&order);
+            self.sort_scratch.order = order;
+            self.pairs.storage_sorted();
         }
         let p = &self.particles;
         if stale {
@@ -432,10 +437,15 @@ impl Simulation {
         let chunks = self.particles.chunks(len).zip(self.pred_vx.chunks_mut(len)).zip(self.pred_vy.chunks_mut(len));
         let (inflow, drift) = team::map_reduce(
             chunks,
-            |((mut c, px), py)| {
-                integrate::predict(&mut c, (&mut *px, &mut *py), mobility, dt, lambda);
-                let inflow = apply_boundaries(&mut c, (px, py), mobility, lx, ly, walls, inlet);
-                (inflow, pairs.drift(c.x, c.y, c.offset, domain))
+            |((c, px), py)| {
+                let (mut inflow, mut drift) = (0, Drift::EMPTY);
+                let pieces = c.pieces(PIECE).zip(px.chunks_mut(PIECE)).zip(py.chunks_mut(PIECE));
+                for ((mut c, px), py) in pieces {
+                    integrate::predict(&mut c, (&mut *px, &mut *py), mobility, dt, lambda);
+                    inflow += apply_boundaries(&mut c, (px, py), mobility, lx, ly, walls, inlet);
+                    drift = drift.union(pairs.drift(c.x, c.y, c.offset, domain));
+                }
+                (inflow, drift)
             },
             || (0, Drift::EMPTY),
             |a, b| (a.0 + b.0, a.1.union(b.1)),
@@ -568,11 +578,8 @@ impl Simulation {
     pub fn permute_storage(&mut self, order: &[u32]) {
         self.particles.permute(order, &mut self.sort_scratch);
         self.pairs.invalidate();
-        let tmp = &mut self.sort_scratch.values;
         for v in [&mut self.pred_vx, &mut self.pred_vy, &mut self.rate] {
-            tmp.clear();
-            tmp.extend(order.iter().map(|&k| v[k as usize]));
-            v.copy_from_slice(tmp);
+            apply_permutation(v, order, &mut self.sort_scratch.values);
         }
         self.cells_current = false;
     }

@@ -82,13 +82,8 @@ impl Particles {
     /// call to call so that re-sorting does not allocate.
     pub fn permute(&mut self, order: &[u32], scratch: &mut PermuteScratch) {
         debug_assert_eq!(order.len(), self.len());
-        fn apply<T: Copy>(v: &mut [T], order: &[u32], tmp: &mut Vec<T>) {
-            tmp.clear();
-            tmp.extend(order.iter().map(|&k| v[k as usize]));
-            v.copy_from_slice(tmp);
-        }
-        apply(&mut self.id, order, &mut scratch.ids);
-        apply(&mut self.kind, order, &mut scratch.kinds);
+        apply_permutation(&mut self.id, order, &mut scratch.ids);
+        apply_permutation(&mut self.kind, order, &mut scratch.kinds);
         for v in [
             &mut self.x,
             &mut self.y,
@@ -99,7 +94,7 @@ impl Particles {
             &mut self.c_s,
             &mut self.c_b,
         ] {
-            apply(v, order, &mut scratch.values);
+            apply_permutation(v, order, &mut scratch.values);
         }
     }
 
@@ -111,6 +106,24 @@ impl Particles {
         }
         slot
     }
+}
+
+/// Permutes `v` by `order` (new slot k holds old slot `order[k]`): gathered into `scratch` in
+/// parallel chunks, then swapped in, so that `scratch` keeps the old values (and its capacity)
+/// for the next array.
+pub fn apply_permutation<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32], scratch: &mut Vec<T>) {
+    assert_eq!(order.len(), v.len(), "a permutation of every slot");
+    let Some(&fill) = v.first() else { return };
+    // (Only a scratch that grows is filled; every entry is overwritten below.)
+    scratch.resize(v.len(), fill);
+    let len = chunk_len(v.len());
+    let source = &v[..];
+    crate::team::for_each(scratch.chunks_mut(len).zip(order.chunks(len)), |(target, order)| {
+        for (t, &k) in target.iter_mut().zip(order) {
+            *t = source[k as usize];
+        }
+    });
+    std::mem::swap(v, scratch);
 }
 
 /// Particles below which a per-particle phase runs as one chunk on the calling thread: there a
@@ -126,6 +139,12 @@ pub fn chunk_len(n: usize) -> usize {
     let threads = crate::team::threads();
     if threads == 1 || n < SERIAL_BELOW { n.max(1) } else { n.div_ceil(threads) }
 }
+
+/// Particles per piece when a chunk goes through several per-particle passes in a row (for
+/// example predict, boundaries and displacements): each piece goes through all of them while
+/// its ~100 bytes per particle (about 200 KB) stay in the core's L2 cache, instead of each pass
+/// streaming the whole chunk from memory.
+pub const PIECE: usize = 2_048;
 
 /// The particles of a contiguous range of slots: every array of [`Particles`] as a slice (ids
 /// and kinds read-only), for the per-particle phases.
@@ -147,6 +166,19 @@ pub struct Chunk<'a> {
 }
 
 impl<'a> Chunk<'a> {
+    /// The chunk cut into consecutive pieces of `len` particles (the last one shorter).
+    pub fn pieces(self, len: usize) -> impl Iterator<Item = Chunk<'a>> {
+        assert!(len >= 1, "pieces of at least one particle");
+        let mut rest = Some(self);
+        std::iter::from_fn(move || {
+            let chunk = rest.take().filter(|c| !c.is_empty())?;
+            let mid = len.min(chunk.len());
+            let (head, tail) = chunk.split_at(mid);
+            rest = Some(tail);
+            Some(head)
+        })
+    }
+
     /// The first `mid` particles and the rest.
     pub fn split_at(self, mid: usize) -> (Chunk<'a>, Chunk<'a>) {
         let (id, id_rest) = self.id.split_at(mid);
@@ -207,15 +239,7 @@ impl Particles {
 
     /// The particles in consecutive chunks of `len` >= 1 slots (the last may be shorter).
     pub fn chunks(&mut self, len: usize) -> impl Iterator<Item = Chunk<'_>> {
-        assert!(len >= 1, "chunks of at least one particle");
-        let mut rest = Some(self.whole());
-        std::iter::from_fn(move || {
-            let chunk = rest.take().filter(|c| !c.is_empty())?;
-            let mid = len.min(chunk.len());
-            let (head, tail) = chunk.split_at(mid);
-            rest = Some(tail);
-            Some(head)
-        })
+        self.whole().pieces(len)
     }
 }
 
@@ -228,4 +252,22 @@ pub struct PermuteScratch {
     pub values: Vec<f64>,
     ids: Vec<u32>,
     kinds: Vec<ParticleKind>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Above the serial size the gather runs in parallel chunks: the result is the sequential
+    /// gather, and the scratch is left holding the old values.
+    #[test]
+    fn a_permutation_in_parallel_chunks_is_the_sequential_gather() {
+        let n = 3 * SERIAL_BELOW + 7;
+        let order: Vec<u32> = (0..n as u32).map(|k| (k * 7919 + 13) % n as u32).collect();
+        let old: Vec<f64> = (0..n).map(|k| k as f64 * 0.5).collect();
+        let (mut v, mut scratch) = (old.clone(), Vec::new());
+        apply_permutation(&mut v, &order, &mut scratch);
+        assert_eq!(v, order.iter().map(|&k| old[k as usize]).collect::<Vec<_>>());
+        assert_eq!(scratch, old);
+    }
 }
