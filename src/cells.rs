@@ -87,7 +87,8 @@ pub struct CellList {
     members: Vec<u32>,
     /// Cell of each slot (scratch).
     cell_of: Vec<u32>,
-    /// Next free place per cell during the sort (scratch).
+    /// Per chunk of slots and cell: the count, then the next free place, during the sort
+    /// (scratch).
     cursor: Vec<u32>,
     /// Scratch of [`Self::balanced_blocks`]: candidate pairs of the home cells before each cell.
     cumulative: Vec<u64>,
@@ -135,34 +136,54 @@ impl CellList {
         cy * self.nx + cx
     }
 
-    /// Sorts the slots of all particles into cells (counting sort, stable in slot order).
+    /// Sorts the slots of all particles into cells (counting sort, stable in slot order), in
+    /// parallel chunks of slots: each chunk finds its particles' cells and counts them per cell;
+    /// the counts give each chunk its places in each cell (after those of the chunks before it,
+    /// so the order is that of a sequential sort); then each chunk writes its slots there.
     pub fn build(&mut self, x: &[f64], y: &[f64]) {
         let n = x.len();
         let ncell = self.nx * self.ny;
         self.cell_of.resize(n, 0);
         self.members.resize(n, 0);
-        self.start.iter_mut().for_each(|s| *s = 0);
-        // The cells of the particles in parallel chunks, then the counting sort.
         let len = chunk_len(n);
-        let mut cell_of = std::mem::take(&mut self.cell_of);
+        let parts = n.div_ceil(len).max(1);
+        self.cursor.clear();
+        self.cursor.resize(parts * ncell, 0);
+        let (mut cell_of, mut cursor) = (std::mem::take(&mut self.cell_of), std::mem::take(&mut self.cursor));
         let grid = &*self;
-        crate::team::for_each(cell_of.chunks_mut(len).zip(x.chunks(len)).zip(y.chunks(len)), |((cells, x), y)| {
-            cell_indices(grid, x, y, cells)
+        let chunks = cell_of.chunks_mut(len).zip(cursor.chunks_mut(ncell)).zip(x.chunks(len)).zip(y.chunks(len));
+        crate::team::for_each(chunks, |(((cells, counts), x), y)| {
+            cell_indices(grid, x, y, cells);
+            for &c in &*cells {
+                counts[c as usize] += 1;
+            }
+        });
+        // Counts become places: cell by cell, the chunks in order.
+        let mut place = 0;
+        for c in 0..ncell {
+            self.start[c] = place;
+            for k in 0..parts {
+                let count = cursor[k * ncell + c];
+                cursor[k * ncell + c] = place;
+                place += count;
+            }
+        }
+        self.start[ncell] = place;
+        let members = SharedSlots(self.members.as_mut_ptr());
+        let chunks = cell_of.chunks(len).zip(cursor.chunks_mut(ncell)).enumerate();
+        crate::team::for_each(chunks, |(k, (cells, places))| {
+            for (q, &c) in cells.iter().enumerate() {
+                let place = places[c as usize] as usize;
+                places[c as usize] += 1;
+                assert!(place < n);
+                // SAFETY: `place` is inside `members` (asserted), and the places of chunk k in
+                // cell c (after the chunks before k, before those after it) belong to no other
+                // chunk or cell, so no two threads write one entry; `members` outlives the phase.
+                unsafe { members.write(place, (k * len + q) as u32) };
+            }
         });
         self.cell_of = cell_of;
-        for &c in &self.cell_of {
-            self.start[c as usize + 1] += 1;
-        }
-        for c in 0..ncell {
-            self.start[c + 1] += self.start[c];
-        }
-        self.cursor.clear();
-        self.cursor.extend_from_slice(&self.start[..ncell]);
-        for k in 0..n {
-            let c = self.cell_of[k] as usize;
-            self.members[self.cursor[c] as usize] = k as u32;
-            self.cursor[c] += 1;
-        }
+        self.cursor = cursor;
     }
 
     /// Tells the list that storage was just permuted by [`Self::cell_order`] (new slot k holds
@@ -402,6 +423,22 @@ pub fn cell_list_pairs(cells: &CellList, x: &[f64], y: &[f64], id: &[u32], domai
     pairs
 }
 
+/// The entries of [`CellList::members`] written by the chunks of a sort, each at its own places.
+#[derive(Clone, Copy)]
+struct SharedSlots(*mut u32);
+// SAFETY: the chunks of a sort write disjoint entries (see `CellList::build`).
+unsafe impl Send for SharedSlots {}
+unsafe impl Sync for SharedSlots {}
+
+impl SharedSlots {
+    /// # Safety
+    /// `place` must be inside the array, and no other thread may access that entry meanwhile.
+    unsafe fn write(self, place: usize, slot: u32) {
+        // SAFETY: as the caller guarantees.
+        unsafe { *self.0.add(place) = slot };
+    }
+}
+
 /// [`CellList::cell_index`] of each position (`x`, `y`) into `cells`.
 #[multiversion(targets("x86_64+avx2"))]
 fn cell_indices(grid: &CellList, x: &[f64], y: &[f64], cells: &mut [u32]) {
@@ -440,6 +477,22 @@ mod tests {
             let mut cells = CellList::new(d);
             cells.build(&x, &y);
             assert_eq!(cell_list_pairs(&cells, &x, &y, &id, d), brute_force_pairs(&x, &y, &id, d));
+        }
+    }
+
+    /// Above the serial size the sort runs in parallel chunks: the members are those of a
+    /// sequential stable sort of the slots by cell.
+    #[test]
+    fn the_sort_in_chunks_is_the_stable_sort_by_cell() {
+        let d = Domain { lx: 30.0, y0: -1.0, ly: 22.0, periodic_y: false };
+        let (x, y, _) = random_points(6000, &d, 8);
+        let mut cells = CellList::new(&d);
+        cells.build(&x, &y);
+        let mut slots: Vec<u32> = (0..6000).collect();
+        slots.sort_by_key(|&k| cells.cell_index(x[k as usize], y[k as usize]));
+        assert_eq!(cells.cell_order(), &slots[..]);
+        for c in [0, 17, cells.nx * cells.ny - 1] {
+            assert!(cells.cell(c).iter().all(|&k| cells.cell_index(x[k as usize], y[k as usize]) == c));
         }
     }
 

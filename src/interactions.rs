@@ -141,7 +141,8 @@ impl WorkerSums {
 #[derive(Clone, Debug, Default)]
 pub struct Workspace {
     workers: Vec<Worker>,
-    /// Per slot, the workers' fixed-point sums added (scratch of the final sum).
+    /// Per chunk, the workers' fixed-point sums added for one piece of its slots (scratch of
+    /// the final sum).
     total: Vec<i64>,
 }
 
@@ -607,9 +608,9 @@ pub fn pair_pass(
     // `finish` on each chunk while its forces are in this core's cache.
     let len = chunk_len(n);
     let body_force = settings.body_force;
-    work.total.resize(n, 0);
+    work.total.resize(n.div_ceil(len) * PIECE, 0);
     let workers = &work.workers;
-    let chunks = p.chunks(len).zip(rate.chunks_mut(len)).zip(work.total.chunks_mut(len));
+    let chunks = p.chunks(len).zip(rate.chunks_mut(len)).zip(work.total.chunks_mut(PIECE));
     crate::team::for_each(chunks, |((c, rate), total)| {
         // Piece by piece, so that the sums, the forces and what `finish` reads stay in cache.
         for (mut c, rate) in c.pieces(PIECE).zip(rate.chunks_mut(PIECE)) {
