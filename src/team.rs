@@ -6,15 +6,20 @@
 //! 15-20 microseconds per phase on the development VM (measured with a join after a 14
 //! microsecond serial gap), a fifth of a two-thread step. A [`Team`] keeps its helpers spinning
 //! for [`SPIN`] after each task and parks them only after that, so a phase starts within a
-//! fraction of a microsecond. The run driver installs one for its step loop ([`with_team`]);
+//! fraction of a microsecond. A hand-over is a chain of cache-line transfers between the cores
+//! (about 0.1-0.2 microseconds each on the development VM), so the task and its epoch share one
+//! line, and each item and its result have their own: an empty two-thread phase costs about
+//! 1 microsecond (1.2-1.4 with a mutex for the task and for each item). The run driver installs one for its step loop ([`with_team`]);
 //! elsewhere (tests, validation, the per-phase benchmarks) [`for_each`] and [`map_reduce`] run on
 //! rayon. The split of the work is the same in both cases (one item per thread), and results do
 //! not depend on which thread runs which item.
 
-use std::cell::RefCell;
+use std::cell::{RefCell, UnsafeCell};
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
+
+use crossbeam_utils::CachePadded;
 use std::thread::{JoinHandle, Thread};
 use std::time::{Duration, Instant};
 
@@ -31,12 +36,11 @@ type Task = *const (dyn Fn(usize) + Sync + 'static);
 
 /// What the calling thread and the helpers share.
 struct Shared {
-    /// The current task; written before `epoch` is advanced, read after it is seen.
-    task: Mutex<Option<SendTask>>,
-    /// Advanced once per task.
-    epoch: AtomicU64,
-    /// Helpers that have not finished the current task.
-    pending: AtomicUsize,
+    /// The current task and its epoch, in one cache line: a helper that sees the new epoch has
+    /// the task with the same transfer from the caller's core.
+    posted: CachePadded<Posted>,
+    /// Helpers that have not finished the current task (its own line: the helpers write it).
+    pending: CachePadded<AtomicUsize>,
     /// Whether a helper's task panicked.
     panicked: AtomicBool,
     /// Whether the helpers should exit.
@@ -44,6 +48,21 @@ struct Shared {
     /// Per helper: whether it is about to park (so the caller must unpark it).
     parking: Vec<AtomicBool>,
 }
+
+/// The task of the current phase and its number.
+struct Posted {
+    /// Advanced once per task, after `task` is written.
+    epoch: AtomicU64,
+    /// Written by the caller only while no helper runs a task (`pending` is 0); read by a
+    /// helper only between seeing a new `epoch` and decrementing `pending`. The epoch's
+    /// release and acquire and those of `pending` order the two, so they never race. It is not
+    /// cleared after a task: the dangling pointer is never read before the next task replaces it.
+    task: UnsafeCell<Option<SendTask>>,
+}
+
+// SAFETY: `task` is accessed as its documentation says, so never by two threads at once
+// without a happens-before order.
+unsafe impl Sync for Posted {}
 
 /// A task pointer that may cross threads: the task is `Sync`, and [`Team::run`] keeps it alive
 /// until every helper is done with it.
@@ -65,9 +84,8 @@ impl Team {
     pub fn new(size: usize) -> Team {
         assert!((1..=MAX_THREADS).contains(&size), "team size {size} outside 1..={MAX_THREADS}");
         let shared = Arc::new(Shared {
-            task: Mutex::new(None),
-            epoch: AtomicU64::new(0),
-            pending: AtomicUsize::new(0),
+            posted: CachePadded::new(Posted { epoch: AtomicU64::new(0), task: UnsafeCell::new(None) }),
+            pending: CachePadded::new(AtomicUsize::new(0)),
             panicked: AtomicBool::new(false),
             stop: AtomicBool::new(false),
             parking: (1..size).map(|_| AtomicBool::new(false)).collect(),
@@ -103,9 +121,11 @@ impl Team {
         // pointer after `task` is gone.
         let erased: Task = unsafe { std::mem::transmute::<&(dyn Fn(usize) + Sync), Task>(task) };
         let shared = &*self.shared;
-        *shared.task.lock().expect("task slot") = Some(SendTask(erased));
+        // SAFETY: no helper is running a task (the last `run` waited for `pending` to reach 0),
+        // so none reads `task` now (see `Posted::task`).
+        unsafe { *shared.posted.task.get() = Some(SendTask(erased)) };
         shared.pending.store(self.helpers.len(), Ordering::SeqCst);
-        shared.epoch.fetch_add(1, Ordering::SeqCst);
+        shared.posted.epoch.fetch_add(1, Ordering::SeqCst);
         for (k, (thread, _)) in self.helpers.iter().enumerate() {
             if shared.parking[k].load(Ordering::SeqCst) {
                 thread.unpark();
@@ -122,7 +142,6 @@ impl Team {
                 std::thread::yield_now();
             }
         }
-        *shared.task.lock().expect("task slot") = None;
         self.busy.store(false, Ordering::Release);
         if let Err(payload) = mine {
             resume_unwind(payload);
@@ -152,7 +171,7 @@ fn helper(shared: &Shared, member: usize) {
         let mut since = Instant::now();
         let mut spins = 0u32;
         loop {
-            let epoch = shared.epoch.load(Ordering::SeqCst);
+            let epoch = shared.posted.epoch.load(Ordering::SeqCst);
             if epoch != seen {
                 seen = epoch;
                 break;
@@ -169,13 +188,14 @@ fn helper(shared: &Shared, member: usize) {
             // either here or through the caller's unpark.
             let flag = &shared.parking[member - 1];
             flag.store(true, Ordering::SeqCst);
-            if shared.epoch.load(Ordering::SeqCst) == seen && !shared.stop.load(Ordering::SeqCst) {
+            if shared.posted.epoch.load(Ordering::SeqCst) == seen && !shared.stop.load(Ordering::SeqCst) {
                 std::thread::park_timeout(Duration::from_millis(10));
             }
             flag.store(false, Ordering::SeqCst);
             since = Instant::now();
         }
-        let task = shared.task.lock().expect("task slot").expect("a task was posted");
+        // SAFETY: a new epoch was seen and `pending` not yet decremented (see `Posted::task`).
+        let task = unsafe { *shared.posted.task.get() }.expect("a task was posted");
         // SAFETY: the caller keeps the task alive until `pending` reaches 0 (see `Team::run`).
         let outcome = catch_unwind(AssertUnwindSafe(|| unsafe { (*task.0)(member) }));
         if outcome.is_err() {
@@ -226,18 +246,20 @@ pub fn map_reduce<T: Send, R: Send>(
     identity: impl Fn() -> R,
     combine: impl Fn(R, R) -> R,
 ) -> R {
-    let mut inputs: [Mutex<Option<T>>; MAX_THREADS] = std::array::from_fn(|_| Mutex::new(None));
+    let mut slots = Slots(std::array::from_fn(|_| CachePadded::new(Slot::default())));
     let mut count = 0;
     for item in items {
         assert!(count < MAX_THREADS, "more than {MAX_THREADS} items in one parallel phase");
-        *inputs[count].get_mut().expect("fresh") = Some(item);
+        *slots.0[count].input.get_mut() = Some(item);
         count += 1;
     }
-    let outputs: [Mutex<Option<R>>; MAX_THREADS] = std::array::from_fn(|_| Mutex::new(None));
     let part = |k: usize| {
         if k < count {
-            let item = inputs[k].lock().expect("input").take().expect("each item once");
-            *outputs[k].lock().expect("output") = Some(f(item));
+            // SAFETY: item k is run by exactly one member (see the callers of `part` below), and
+            // the slots are read again only after every member is done.
+            let slot = slots.get(k);
+            let item = unsafe { (*slot.input.get()).take() }.expect("each item once");
+            unsafe { *slot.output.get() = Some(f(item)) };
         }
     };
     match current() {
@@ -250,10 +272,35 @@ pub fn map_reduce<T: Send, R: Send>(
         _ => (0..count).for_each(part),
     }
     let mut result = identity();
-    for output in outputs.into_iter().take(count) {
-        result = combine(result, output.into_inner().expect("output").expect("every item ran"));
+    for slot in slots.0.iter_mut().take(count) {
+        result = combine(result, slot.output.get_mut().take().expect("every item ran"));
     }
     result
+}
+
+/// One item of a parallel phase and its result, in its own cache line(s): the member that runs
+/// the item reads and writes only its slot, so members do not share lines.
+struct Slot<T, R> {
+    input: UnsafeCell<Option<T>>,
+    output: UnsafeCell<Option<R>>,
+}
+
+impl<T, R> Default for Slot<T, R> {
+    fn default() -> Self {
+        Slot { input: UnsafeCell::new(None), output: UnsafeCell::new(None) }
+    }
+}
+
+/// The slots of a phase, shared by its members.
+struct Slots<T, R>([CachePadded<Slot<T, R>>; MAX_THREADS]);
+// SAFETY: each slot is accessed by one member at a time (see `map_reduce`); items and results
+// move between threads, hence `Send`.
+unsafe impl<T: Send, R: Send> Sync for Slots<T, R> {}
+
+impl<T, R> Slots<T, R> {
+    fn get(&self, k: usize) -> &Slot<T, R> {
+        &self.0[k]
+    }
 }
 
 #[cfg(test)]
