@@ -90,7 +90,7 @@ pub struct CellList {
     /// Per chunk of slots and cell: the count, then the next free place, during the sort
     /// (scratch).
     cursor: Vec<u32>,
-    /// Scratch of [`Self::balanced_blocks`]: candidate pairs of the home cells before each cell.
+    /// Scratch of [`Self::balanced_blocks`]: the weight of the cells before each cell.
     cumulative: Vec<u64>,
 }
 
@@ -121,6 +121,11 @@ impl CellList {
             cursor: Vec::new(),
             cumulative: Vec::new(),
         }
+    }
+
+    /// Number of cells.
+    pub fn cell_count(&self) -> usize {
+        self.nx * self.ny
     }
 
     /// Number of cell rows (along y).
@@ -233,35 +238,29 @@ impl CellList {
     }
 
     /// The home cells (ranges of cell indices, row by row) split into at most `parts`
-    /// contiguous blocks with nearly equal numbers of candidate pairs, for the threaded
-    /// traversal. A home cell of n particles has n (n - 1) / 2 candidates inside it and n m with
-    /// each stencil neighbour of m particles; counting them per cell (not per particle) costs one
-    /// pass over the cells. Weighting by candidates rather than by particles matters in a
-    /// channel: the top row has no neighbours above, so blocks of equal particle counts leave
-    /// the lowest block about one row's worth of pairs more (6% in the paper channel on two
-    /// threads). The blocks are found by bisection of the cumulative counts and cover every cell
+    /// contiguous blocks of nearly equal total `weight` (one per cell), for the threaded
+    /// traversal: found by bisection of the cumulative weights. The blocks cover every cell
     /// once, in order.
-    pub fn balanced_blocks(&mut self, parts: usize) -> Vec<Range<usize>> {
+    pub fn balanced_blocks(&mut self, parts: usize, weight: &[u64]) -> Vec<Range<usize>> {
         let ncell = self.nx * self.ny;
         let parts = parts.clamp(1, ncell.max(1));
         if parts == 1 {
             // One block: nothing to weigh.
             return std::iter::once(0..ncell).collect();
         }
+        assert_eq!(weight.len(), ncell, "one weight per cell");
         let mut cumulative = std::mem::take(&mut self.cumulative);
         cumulative.clear();
         cumulative.push(0);
         let mut total = 0u64;
-        self.for_each_home_cell(0..ncell, |home, others| {
-            let n = home.len() as u64;
-            let across: u64 = others.iter().map(|o| o.len() as u64).sum();
-            total += n * n.saturating_sub(1) / 2 + n * across;
-            cumulative.push(total);
-        });
+        cumulative.extend(weight.iter().map(|&w| {
+            total += w;
+            total
+        }));
         let mut blocks = Vec::with_capacity(parts);
         let mut first = 0;
         for k in 1..parts {
-            // The first cell boundary at or past k / parts of the candidates.
+            // The first cell boundary at or past k / parts of the weight.
             let share = (k as u64 * total).div_ceil(parts as u64);
             let end = cumulative.partition_point(|&w| w < share).clamp(first, ncell);
             blocks.push(first..end);
@@ -274,42 +273,82 @@ impl CellList {
         blocks
     }
 
+    /// The candidate pairs of each home cell of the stencil, into `weight`: `left_out[q]` is 1
+    /// for the q-th particle in cell order if its pairs with other such particles are not
+    /// candidates (walls), else 0. A home cell of n particles, w of them left out, has
+    /// n (n - 1) / 2 - w (w - 1) / 2 candidates inside it and n m - w v with each stencil
+    /// neighbour of m particles, v left out; they are counted per cell, not per particle.
+    pub fn candidate_weights(&self, left_out: &[u32], weight: &mut Vec<u64>) {
+        assert_eq!(left_out.len(), self.members.len(), "one flag per particle in cell order");
+        let ncell = self.nx * self.ny;
+        // Per cell: particles, and those left out.
+        let census: Vec<(u64, u64)> = (0..ncell)
+            .map(|c| {
+                let range = self.start[c] as usize..self.start[c + 1] as usize;
+                (range.len() as u64, left_out[range].iter().map(|&w| w as u64).sum::<u64>())
+            })
+            .collect();
+        weight.clear();
+        for cy in 0..self.ny {
+            for cx in 0..self.nx {
+                let (n, w) = census[cy * self.nx + cx];
+                let mut candidates = n * n.saturating_sub(1) / 2 - w * w.saturating_sub(1) / 2;
+                for offset in STENCIL {
+                    if let Some(other) = self.stencil_cell(cx, cy, offset) {
+                        let (m, v) = census[other];
+                        candidates += n * m - w * v;
+                    }
+                }
+                weight.push(candidates);
+            }
+        }
+    }
+
+    /// The neighbour at `(ox, oy)` (a [`STENCIL`] offset) of the cell in column `cx`, row `cy`:
+    /// wrapping in x, and in y in a periodic box; none above the top row of a bounded box.
+    #[inline(always)]
+    fn stencil_cell(&self, cx: usize, cy: usize, (ox, oy): (isize, usize)) -> Option<usize> {
+        let (nx, ny) = (self.nx, self.ny);
+        let mut row = cy + oy;
+        if row >= ny {
+            if !self.periodic_y {
+                return None;
+            }
+            row -= ny;
+        }
+        let column = cx as isize + ox;
+        let column = if column < 0 {
+            column + nx as isize
+        } else if column >= nx as isize {
+            column - nx as isize
+        } else {
+            column
+        };
+        Some(row * nx + column as usize)
+    }
+
     /// Visits the home cells `homes` (cell indices, row by row) with their half-stencil
     /// neighbours: for each home cell, `visit(home, others)` where `others` are the right,
     /// upper-left, upper and upper-right neighbours (wrapping in the periodic directions; none
     /// above the top row of a bounded box). Cells are given as ranges of [`Self::cell_order`].
     /// Every unordered pair of particles of the whole box within the cell width lies either
     /// inside one home cell or between one home cell and one of its `others`, exactly once. The
-    /// one stencil of the code: [`Self::for_each_cell_pair_in_rows`] and the Verlet list build
-    /// both traverse it.
+    /// one traversal of the code's one [`STENCIL`]: [`Self::for_each_cell_pair_in_rows`] and the
+    /// Verlet list build both go through it.
     #[inline]
     pub fn for_each_home_cell(&self, homes: Range<usize>, mut visit: impl FnMut(Range<usize>, &[Range<usize>])) {
-        let (nx, ny) = (self.nx, self.ny);
-        const STENCIL: [(isize, usize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
+        let nx = self.nx;
         let range = |c: usize| self.start[c] as usize..self.start[c + 1] as usize;
         let mut others: [Range<usize>; 4] = Default::default();
         // The column and row of the home cell, advanced without divisions.
         let (mut cx, mut cy) = (homes.start % nx, homes.start / nx);
         for c in homes {
             let mut count = 0;
-            for (ox, oy) in STENCIL {
-                let mut row = cy + oy;
-                if row >= ny {
-                    if !self.periodic_y {
-                        continue;
-                    }
-                    row -= ny;
+            for offset in STENCIL {
+                if let Some(other) = self.stencil_cell(cx, cy, offset) {
+                    others[count] = range(other);
+                    count += 1;
                 }
-                let column = cx as isize + ox;
-                let column = if column < 0 {
-                    column + nx as isize
-                } else if column >= nx as isize {
-                    column - nx as isize
-                } else {
-                    column
-                };
-                others[count] = range(row * nx + column as usize);
-                count += 1;
             }
             visit(range(c), &others[..count]);
             cx += 1;
@@ -423,6 +462,10 @@ pub fn cell_list_pairs(cells: &CellList, x: &[f64], y: &[f64], id: &[u32], domai
     pairs
 }
 
+/// The half stencil as (column, row) offsets from a home cell: right, upper left, upper, upper
+/// right. The one stencil of the code ([`CellList::for_each_home_cell`] and [`CellList::candidate_weights`]).
+const STENCIL: [(isize, usize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
+
 /// The entries of [`CellList::members`] written by the chunks of a sort, each at its own places.
 #[derive(Clone, Copy)]
 struct SharedSlots(*mut u32);
@@ -497,30 +540,50 @@ mod tests {
     }
 
     #[test]
-    fn balanced_blocks_cover_every_cell_once_with_nearly_equal_candidate_counts() {
-        for d in [
-            Domain { lx: 10.0, y0: 0.0, ly: 7.0, periodic_y: true },
-            Domain { lx: 10.0, y0: -1.0, ly: 9.0, periodic_y: false },
+    fn candidate_weights_count_the_stencil_pairs_and_blocks_split_them_evenly() {
+        for (d, walls) in [
+            (Domain { lx: 10.0, y0: 0.0, ly: 7.0, periodic_y: true }, false),
+            (Domain { lx: 10.0, y0: -1.0, ly: 9.0, periodic_y: false }, false),
+            (Domain { lx: 10.0, y0: -1.0, ly: 9.0, periodic_y: false }, true),
         ] {
             let (x, y, _) = random_points(400, &d, 3);
             let mut cells = CellList::new(&d);
             cells.build(&x, &y);
             let ncell = cells.nx * cells.ny;
-            // Candidate pairs per home cell, counted over the cell pairs of the stencil.
-            // (Each home cell is visited first alone, then with each of its neighbours.)
+            // Walls: the layers below y = 0 and above y = 7, flagged in cell order.
+            let wall = |k: u32| walls && !(0.0..7.0).contains(&y[k as usize]);
+            let left_out: Vec<u32> = cells.cell_order().iter().map(|&k| wall(k) as u32).collect();
+            // Candidate pairs per home cell, counted pair by pair over the cell pairs of the
+            // stencil (each home cell is visited first alone, then with each neighbour).
+            let members = cells.cell_order().to_vec();
             let mut weight = Vec::with_capacity(ncell);
             cells.for_each_cell_pair_in_rows(0..cells.ny, |home, other| {
-                let n = home.len();
+                let home = &members[home];
+                let kept = |i: u32, j: u32| !(wall(i) && wall(j)) as usize;
                 match other {
-                    None => weight.push(n * n.saturating_sub(1) / 2),
-                    Some(o) => *weight.last_mut().unwrap() += n * o.len(),
+                    None => weight.push(
+                        (0..home.len())
+                            .flat_map(|a| (a + 1..home.len()).map(move |b| (a, b)))
+                            .map(|(a, b)| kept(home[a], home[b]))
+                            .sum(),
+                    ),
+                    Some(o) => {
+                        *weight.last_mut().unwrap() += home
+                            .iter()
+                            .flat_map(|&i| members[o.clone()].iter().map(move |&j| (i, j)))
+                            .map(|(i, j)| kept(i, j))
+                            .sum::<usize>()
+                    }
                 }
             });
             assert_eq!(weight.len(), ncell);
+            let mut counted = Vec::new();
+            cells.candidate_weights(&left_out, &mut counted);
+            assert_eq!(counted, weight.iter().map(|&w| w as u64).collect::<Vec<_>>());
             let total: usize = weight.iter().sum();
             let heaviest = *weight.iter().max().unwrap();
             for parts in [1, 2, 3, 7] {
-                let blocks = cells.balanced_blocks(parts);
+                let blocks = cells.balanced_blocks(parts, &counted);
                 assert_eq!(blocks.len(), parts);
                 assert_eq!(blocks.first().unwrap().start, 0);
                 assert_eq!(blocks.last().unwrap().end, ncell);
@@ -529,7 +592,7 @@ mod tests {
                 let counts: Vec<usize> = blocks.iter().map(|b| weight[b.clone()].iter().sum()).collect();
                 assert!(counts.iter().all(|&n| n.abs_diff(total / parts) <= heaviest), "{counts:?}");
             }
-            let many = cells.balanced_blocks(500);
+            let many = cells.balanced_blocks(500, &counted);
             assert!(many.len() <= ncell && many.iter().all(|b| !b.is_empty()));
             assert_eq!(many.iter().map(|b| weight[b.clone()].iter().sum::<usize>()).sum::<usize>(), total);
         }

@@ -171,6 +171,9 @@ unsafe fn candidates_avx512(
 pub struct Segment {
     /// The home cells (indices, row by row), a block of [`CellList::balanced_blocks`].
     homes: Range<usize>,
+    /// Pairs listed per home cell at this build: the weights of the cells when the next rebuild
+    /// splits them between threads (particles move little between builds).
+    listed: Vec<u32>,
     /// Slots of the smaller-id and of the larger-id particle of each pair.
     first: Vec<u32>,
     second: Vec<u32>,
@@ -248,7 +251,9 @@ impl Segment {
     ) {
         let scan = Scan { sorted, order: cells.cell_order(), reach: Reach::new(domain, cells.cutoff2()) };
         let mut count = 0;
+        self.listed.clear();
         cells.for_each_home_cell(self.homes.clone(), |home, others| {
+            let before = count;
             // The run after each particle of the home cell, extended by the right neighbour
             // when it follows in cell order; then the other neighbours, adjacent ones merged.
             let mut rest = others;
@@ -283,6 +288,7 @@ impl Segment {
                     count = candidates(&scan, i, r.clone(), &mut self.first, &mut self.second, count);
                 }
             }
+            self.listed.push((count - before) as u32);
         });
         self.len = count;
         let (mut lo, mut hi) = (u32::MAX, 0u32);
@@ -307,6 +313,8 @@ pub struct PairList {
     segments: Vec<Segment>,
     /// Scratch: the particles in cell order at the last build.
     sorted: Sorted,
+    /// Scratch: the weight of each cell when the cells are split between threads.
+    weights: Vec<u64>,
     /// Positions at the last build [r_c].
     x_ref: Vec<f64>,
     y_ref: Vec<f64>,
@@ -339,6 +347,7 @@ impl PairList {
             cells: CellList::with_cutoff(domain, cutoff),
             segments: Vec::new(),
             sorted: Sorted::default(),
+            weights: Vec::new(),
             x_ref: Vec::new(),
             y_ref: Vec::new(),
             valid: false,
@@ -444,7 +453,19 @@ impl PairList {
             xr.copy_from_slice(xc);
             yr.copy_from_slice(yc);
         });
-        let blocks = self.cells.balanced_blocks(crate::team::threads());
+        // The cells are split between threads by the pairs they listed at the last build, or,
+        // at the first build, by their candidate pairs.
+        let parts = crate::team::threads();
+        if parts > 1 {
+            let history = self.segments.iter().map(|s| s.listed.len()).sum::<usize>() == self.cells.cell_count();
+            if history {
+                self.weights.clear();
+                self.weights.extend(self.segments.iter().flat_map(|s| s.listed.iter().map(|&n| n as u64)));
+            } else {
+                self.cells.candidate_weights(&self.sorted.wall, &mut self.weights);
+            }
+        }
+        let blocks = self.cells.balanced_blocks(parts, &self.weights);
         self.segments.resize_with(blocks.len(), Segment::default);
         for (segment, homes) in self.segments.iter_mut().zip(blocks) {
             segment.homes = homes;
@@ -600,6 +621,9 @@ mod tests {
                 }
                 for s in list.segments() {
                     assert!((0..s.len()).all(|k| id[s.entry(k).0] < id[s.entry(k).1]));
+                    // The pairs per home cell (the next split's weights) add up to the segment.
+                    assert_eq!(s.listed.len(), s.homes.len());
+                    assert_eq!(s.listed.iter().map(|&n| n as usize).sum::<usize>(), s.len());
                 }
                 assert_eq!(within_cutoff(&list, &x, &y, &id, &d), brute_force_pairs(&x, &y, &id, &d));
                 for k in 0..n {
