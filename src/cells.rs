@@ -333,7 +333,7 @@ impl CellList {
     /// above the top row of a bounded box). Cells are given as ranges of [`Self::cell_order`].
     /// Every unordered pair of particles of the whole box within the cell width lies either
     /// inside one home cell or between one home cell and one of its `others`, exactly once. The
-    /// one traversal of the code's one [`STENCIL`]: [`Self::for_each_cell_pair_in_rows`] and the
+    /// one traversal of the code's one `STENCIL`: [`Self::for_each_cell_pair_in_rows`] and the
     /// Verlet list build both go through it.
     #[inline]
     pub fn for_each_home_cell(&self, homes: Range<usize>, mut visit: impl FnMut(Range<usize>, &[Range<usize>])) {
