@@ -147,7 +147,7 @@ impl CellList {
     /// so the order is that of a sequential sort); then each chunk writes its slots there.
     pub fn build(&mut self, x: &[f64], y: &[f64]) {
         let n = x.len();
-        let ncell = self.nx * self.ny;
+        let ncell = self.cell_count();
         self.cell_of.resize(n, 0);
         self.members.resize(n, 0);
         let len = chunk_len(n);
@@ -242,7 +242,7 @@ impl CellList {
     /// traversal: found by bisection of the cumulative weights. The blocks cover every cell
     /// once, in order.
     pub fn balanced_blocks(&mut self, parts: usize, weight: &[u64]) -> Vec<Range<usize>> {
-        let ncell = self.nx * self.ny;
+        let ncell = self.cell_count();
         let parts = parts.clamp(1, ncell.max(1));
         if parts == 1 {
             // One block: nothing to weigh.
@@ -280,7 +280,7 @@ impl CellList {
     /// neighbour of m particles, v left out; they are counted per cell, not per particle.
     pub fn candidate_weights(&self, left_out: &[u32], weight: &mut Vec<u64>) {
         assert_eq!(left_out.len(), self.members.len(), "one flag per particle in cell order");
-        let ncell = self.nx * self.ny;
+        let ncell = self.cell_count();
         // Per cell: particles, and those left out.
         let census: Vec<(u64, u64)> = (0..ncell)
             .map(|c| {

@@ -9,20 +9,19 @@
 //! fraction of a microsecond. A hand-over is a chain of cache-line transfers between the cores
 //! (about 0.1-0.2 microseconds each on the development VM), so the task and its epoch share one
 //! line, and each item and its result have their own: an empty two-thread phase costs about
-//! 1 microsecond (1.2-1.4 with a mutex for the task and for each item). The run driver installs one for its step loop ([`with_team`]);
-//! elsewhere (tests, validation, the per-phase benchmarks) [`for_each`] and [`map_reduce`] run on
-//! rayon. The split of the work is the same in both cases (one item per thread), and results do
-//! not depend on which thread runs which item.
+//! 1 microsecond (1.2-1.4 with a mutex for the task and for each item). The run driver installs
+//! one for its step loop ([`with_team`]); elsewhere (tests, validation, the per-phase
+//! benchmarks) [`for_each`] and [`map_reduce`] run on rayon. The split of the work is the same in
+//! both cases (one item per thread), and results do not depend on which thread runs which item.
 
 use std::cell::{RefCell, UnsafeCell};
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-
-use crossbeam_utils::CachePadded;
 use std::thread::{JoinHandle, Thread};
 use std::time::{Duration, Instant};
 
+use crossbeam_utils::CachePadded;
 use rayon::prelude::*;
 
 /// How long a helper spins for the next task before it parks.
