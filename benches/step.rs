@@ -19,18 +19,21 @@
 //!   whatever the values);
 //! - `biology`: `Simulation::transport_and_react` (substrate update, Monod uptake, growth and
 //!   spreading) on the inoculated `fig2` state;
-//! - `step_poiseuille`: `Simulation::advance` on `poiseuille`;
-//! - `step_fig2`: `Simulation::advance` on `fig2` after inoculation (equilibration set to 0 so
-//!   the biofilm is inoculated on the first step, taken before measuring).
+//! - `step_poiseuille`: `Simulation::advance_by(10)` on `poiseuille`, ten steps per iteration
+//!   as a run takes them between two field samples (the first half of each next step runs in
+//!   the phase that ends the last; throughput counts particle-steps);
+//! - `step_fig2`: the same on `fig2` after inoculation (equilibration set to 0 so the biofilm
+//!   is inoculated on the first step, taken before measuring).
 //!
 //! Group `step_threads2`: the two whole-step benchmarks with a rayon pool of 2 threads. Whole
 //! steps run on a `team::Team` of the pool's size, as the `run` command does.
 //!
-//! Every benchmark reports `Throughput::Elements(number of particles)`, so criterion prints
-//! particles per second ("thrpt: ... Kelem/s" or "Melem/s"). The cost per particle per step in
-//! nanoseconds is `1e9 / throughput` with the throughput in elements per second: for example
-//! 2.0 Melem/s is 1e9 / 2.0e6 = 500 ns per particle-step. Equivalently, it is the reported
-//! time per iteration divided by the number of particles (printed at the start of the run).
+//! Every benchmark reports `Throughput::Elements(particles times steps per iteration)`, so
+//! criterion prints particle-steps per second ("thrpt: ... Kelem/s" or "Melem/s"). The cost per
+//! particle per step in nanoseconds is `1e9 / throughput` with the throughput in elements per
+//! second: for example 2.0 Melem/s is 1e9 / 2.0e6 = 500 ns per particle-step. Equivalently, it
+//! is the reported time per iteration divided by the particles (printed at the start of the
+//! run) and by the steps of an iteration (1, or 10 for the whole steps).
 
 use std::hint::black_box;
 use std::sync::{Mutex, OnceLock};
@@ -150,7 +153,7 @@ fn phases(c: &mut Criterion) {
             let table = PairTable::new(&sim.config.dpd, &sim.config.biofilm, mobility);
             let s = settings(&table, sim, exchange);
             let mut p = sim.particles.clone();
-            let (vx, vy) = (p.vx.clone(), p.vy.clone());
+            let (mut vx, mut vy) = (p.vx.clone(), p.vy.clone());
             let mut list = PairList::new(&sim.domain, sim.config.run.neighbour_skin);
             pool.install(|| list.update(&p.x, &p.y, &p.id, &p.kind, &sim.domain));
             let mut rate = vec![0.0; p.len()];
@@ -158,7 +161,10 @@ fn phases(c: &mut Criterion) {
             group.throughput(Throughput::Elements(p.len() as u64));
             group.bench_function(BenchmarkId::new(name, sys.label), |b| {
                 pool.install(|| {
-                    b.iter(|| pair_pass(&list, &sim.domain, &mut p, (&vx, &vy), &s, &mut rate, &mut work, |_| {}))
+                    b.iter(|| {
+                        let vel = (&mut vx[..], &mut vy[..]);
+                        pair_pass(&list, &sim.domain, &mut p, vel, &s, &mut rate, &mut work, |_, _| {}, |(), ()| ())
+                    })
                 })
             });
         }
@@ -192,20 +198,24 @@ fn phases(c: &mut Criterion) {
     group.finish();
 }
 
-/// `Simulation::advance` for `poiseuille` and inoculated `fig2` of one system, on a team of the
-/// pool's size as in a run.
+/// `Simulation::advance_by(STEPS_PER_ITERATION)` for `poiseuille` and inoculated `fig2` of one
+/// system, on a team of the pool's size as in a run.
 fn whole_steps(
     group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
     pool: &ThreadPool,
     sys: &mut System,
 ) {
     for (name, sim) in [("step_poiseuille", &mut sys.flow), ("step_fig2", &mut sys.growth)] {
-        group.throughput(Throughput::Elements(sim.particles.len() as u64));
+        group.throughput(Throughput::Elements(sim.particles.len() as u64 * STEPS_PER_ITERATION));
         group.bench_function(BenchmarkId::new(name, sys.label), |b| {
-            pool.install(|| with_team(pool.current_num_threads(), || b.iter(|| sim.advance())))
+            pool.install(|| with_team(pool.current_num_threads(), || b.iter(|| sim.advance_by(STEPS_PER_ITERATION))))
         });
     }
 }
+
+/// Steps per iteration of the whole-step benchmarks: those between two field samples of a run
+/// (`output.sample_every` = 10).
+const STEPS_PER_ITERATION: u64 = 10;
 
 /// Two threads: the whole step.
 fn threads2(c: &mut Criterion) {

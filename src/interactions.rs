@@ -576,62 +576,78 @@ fn run_worker_dispatch(worker: &mut Worker, job: Job) {
 
 /// Runs the pair pass over the pairs of `list` (which must be up to date for the current
 /// positions, see [`PairList::update`]): writes the pair force plus the body force of
-/// `settings` into `p.fx`, `p.fy` [energy / r_c] (velocities for the dissipative force are `vel`, the predicted velocities of
-/// the integrator) and, when substrate is exchanged, the exchange rate into `rate` [1 / time].
-/// One worker per segment of the list, in parallel. Then, per chunk of particles in parallel,
-/// the sums and `finish` (the integrator's second half in a time step; nothing otherwise).
+/// `settings` into `p.fx`, `p.fy` [energy / r_c] (velocities for the dissipative force are `vel`,
+/// the predicted velocities of the integrator [r_c / time]) and, when substrate is exchanged, the
+/// exchange rate into `rate` [1 / time]. One worker per segment of the list, in parallel. Then,
+/// per chunk of particles in parallel and piece by piece, the sums and `finish` on the piece and
+/// its predicted velocities (the integrator's second half in a time step, possibly the first
+/// half of the next; nothing otherwise), whose results are combined with `combine` in slot
+/// order from `R::default()`: exact combinations give results independent of the thread count.
 #[allow(clippy::too_many_arguments)]
-pub fn pair_pass(
+pub fn pair_pass<R: Send + Default>(
     list: &PairList,
     domain: &Domain,
     p: &mut Particles,
-    vel: (&[f64], &[f64]),
+    vel: (&mut [f64], &mut [f64]),
     settings: &PassSettings,
     rate: &mut [f64],
     work: &mut Workspace,
-    finish: impl Fn(&mut Chunk) + Sync,
-) {
+    finish: impl Fn(&mut Chunk, (&mut [f64], &mut [f64])) -> R + Sync,
+    combine: impl Fn(R, R) -> R + Sync,
+) -> R {
     let n = p.len();
     assert_eq!(list.particle_count(), n, "the pair list was built for other particles");
     assert_eq!(rate.len(), n, "one exchange rate per particle");
+    assert!(vel.0.len() == n && vel.1.len() == n, "one predicted velocity per particle");
     let substrate = settings.exchange.is_some();
     let segments = list.segments();
     work.workers.resize_with(segments.len(), Worker::default);
     {
-        let p: &Particles = p;
+        let (p, vel): (&Particles, _) = (p, (&*vel.0, &*vel.1));
         let run = |(worker, list): (&mut Worker, &Segment)| {
             run_worker_dispatch(worker, Job { list, domain, p, vel, s: settings })
         };
         crate::team::for_each(work.workers.iter_mut().zip(segments.iter()), run);
     }
     // The per-thread sums added slot by slot, in parallel chunks, plus the body force; then
-    // `finish` on each chunk while its forces are in this core's cache.
+    // `finish` on each piece while its forces are in this core's cache.
     let len = chunk_len(n);
     let body_force = settings.body_force;
     work.total.resize(n.div_ceil(len) * PIECE, 0);
     let workers = &work.workers;
-    let chunks = p.chunks(len).zip(rate.chunks_mut(len)).zip(work.total.chunks_mut(PIECE));
-    crate::team::for_each(chunks, |((c, rate), total)| {
-        // Piece by piece, so that the sums, the forces and what `finish` reads stay in cache.
-        for (mut c, rate) in c.pieces(PIECE).zip(rate.chunks_mut(PIECE)) {
-            let (first, total) = (c.offset, &mut total[..c.len()]);
-            total_of(total, first, workers, |w| &w.sums.fx);
-            for ((f, t), kind) in c.fx.iter_mut().zip(&*total).zip(c.kind) {
-                *f = *t as f64 / FIXED_SCALE + body_force[*kind as usize];
-            }
-            total_of(total, first, workers, |w| &w.sums.fy);
-            for (f, t) in c.fy.iter_mut().zip(&*total) {
-                *f = *t as f64 / FIXED_SCALE;
-            }
-            if substrate {
-                total_of(total, first, workers, |w| &w.sums.dc);
-                for q in 0..rate.len() {
-                    rate[q] = total[q] as f64 / FIXED_SCALE;
+    let (vx, vy) = vel;
+    let chunks = p.chunks(len).zip(rate.chunks_mut(len)).zip(vx.chunks_mut(len)).zip(vy.chunks_mut(len));
+    let chunks = chunks.zip(work.total.chunks_mut(PIECE));
+    crate::team::map_reduce(
+        chunks,
+        |((((c, rate), vx), vy), total)| {
+            // Piece by piece, so that the sums, the forces and what `finish` reads stay in cache.
+            let pieces =
+                c.pieces(PIECE).zip(rate.chunks_mut(PIECE)).zip(vx.chunks_mut(PIECE)).zip(vy.chunks_mut(PIECE));
+            let mut result = R::default();
+            for (((mut c, rate), vx), vy) in pieces {
+                let (first, total) = (c.offset, &mut total[..c.len()]);
+                total_of(total, first, workers, |w| &w.sums.fx);
+                for ((f, t), kind) in c.fx.iter_mut().zip(&*total).zip(c.kind) {
+                    *f = *t as f64 / FIXED_SCALE + body_force[*kind as usize];
                 }
+                total_of(total, first, workers, |w| &w.sums.fy);
+                for (f, t) in c.fy.iter_mut().zip(&*total) {
+                    *f = *t as f64 / FIXED_SCALE;
+                }
+                if substrate {
+                    total_of(total, first, workers, |w| &w.sums.dc);
+                    for q in 0..rate.len() {
+                        rate[q] = total[q] as f64 / FIXED_SCALE;
+                    }
+                }
+                result = combine(result, finish(&mut c, (vx, vy)));
             }
-            finish(&mut c);
-        }
-    });
+            result
+        },
+        R::default,
+        &combine,
+    )
 }
 
 /// The sum over `workers` of their fixed-point sums `pick` for slots `first..first +

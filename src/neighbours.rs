@@ -569,6 +569,13 @@ impl Drift {
     }
 }
 
+impl Default for Drift {
+    /// [`Drift::EMPTY`].
+    fn default() -> Drift {
+        Drift::EMPTY
+    }
+}
+
 /// The listed pairs within r_c at positions (`x`, `y`), as sorted (smaller id, larger id): what
 /// the tests and the `neighbours` validation case compare with the brute-force pairs.
 pub fn listed_pairs_within_cutoff(list: &PairList, x: &[f64], y: &[f64], id: &[u32], d: &Domain) -> Vec<(u32, u32)> {

@@ -141,7 +141,10 @@ fn drive(
     let mut next = steps.iter().copied().filter(move |&s| s > resumed_at).peekable();
     let mut last_report = sim.step * 10 / total.max(1);
     while sim.step < total {
-        sim.advance();
+        // To the next field sample or output, whichever comes first.
+        let sample = (sim.step / config.output.sample_every + 1) * config.output.sample_every;
+        let output = next.peek().copied().unwrap_or(total);
+        sim.advance_by(sample.min(output).min(total) - sim.step);
         sim.step_health()?;
         if sim.step.is_multiple_of(config.output.sample_every) {
             fields.sample(&sim.particles);

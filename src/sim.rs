@@ -2,7 +2,6 @@
 
 use multiversion::multiversion;
 use std::borrow::Cow;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::biomass;
 use crate::cells::{CellList, Domain, brute_force_pairs};
@@ -249,7 +248,7 @@ impl Simulation {
     fn initial_forces(&mut self) {
         self.pred_vx.copy_from_slice(&self.particles.vx);
         self.pred_vy.copy_from_slice(&self.particles.vy);
-        self.compute_forces(self.drift(), |_| {});
+        self.forces_only(self.drift());
     }
 
     /// The displacements since the last pair-list build, all particles in one chunk (the step
@@ -261,10 +260,16 @@ impl Simulation {
     /// Re-sorts storage and rebuilds the Verlet pair list when it is stale (`drift`: the
     /// bounding box of the displacements since its build, see [`PairList::stale_after`]), and
     /// evaluates the pair pass and body force at the current positions with the predicted
-    /// velocities; the noise is that of step `self.step`; then `finish` on each chunk of
-    /// particles (see [`pair_pass`]). The width-r_c cell list is left to be built when spreading
-    /// needs it.
-    fn compute_forces(&mut self, drift: Drift, finish: impl Fn(&mut Chunk) + Sync) {
+    /// velocities; the noise is that of step `self.step`; then `finish` on each piece of
+    /// particles with its predicted velocities and the [`Mover`] of the next step, its results
+    /// combined by `combine` (see [`pair_pass`]). The width-r_c cell list is left to be built
+    /// when spreading needs it.
+    fn compute_forces<R: Send + Default>(
+        &mut self,
+        drift: Drift,
+        finish: impl Fn(&mut Chunk, (&mut [f64], &mut [f64]), &Mover) -> R + Sync,
+        combine: impl Fn(R, R) -> R + Sync,
+    ) -> R {
         // The positions have changed since the cell list was built.
         self.cells_current = false;
         let stale = self.pairs.stale_after(drift, &self.particles.x, &self.particles.y, &self.domain);
@@ -290,9 +295,24 @@ impl Simulation {
         if self.mobility.biofilm_moves {
             settings.body_force[ParticleKind::Biofilm as usize] = self.biofilm_force;
         }
-        let vel = (&self.pred_vx[..], &self.pred_vy[..]);
+        let mover = Mover {
+            pairs: &self.pairs,
+            domain: &self.domain,
+            walls: self.walls.as_ref(),
+            inlet: self.inlet.as_ref(),
+            mobility: self.mobility,
+            dt: self.config.dpd.dt,
+            lambda: self.config.dpd.verlet_lambda,
+        };
+        let vel = (&mut self.pred_vx[..], &mut self.pred_vy[..]);
         let (p, rate, work) = (&mut self.particles, &mut self.rate, &mut self.work);
-        pair_pass(&self.pairs, &self.domain, p, vel, &settings, rate, work, finish);
+        let finish = |c: &mut Chunk, predicted: (&mut [f64], &mut [f64])| finish(c, predicted, &mover);
+        pair_pass(&self.pairs, &self.domain, p, vel, &settings, rate, work, finish, combine)
+    }
+
+    /// [`Self::compute_forces`] with nothing after the sums.
+    fn forces_only(&mut self, drift: Drift) {
+        self.compute_forces(drift, |_, _, _| {}, |(), ()| ());
     }
 
     /// Largest difference [energy / r_c] between the pair forces of the pair-list pass (with the
@@ -303,9 +323,10 @@ impl Simulation {
         let settings = settings_for(&self.table, &self.config, self.noise_stream, self.step, self.exchange);
         let mut p = self.particles.clone();
         let mut rate = vec![0.0; p.len()];
-        let vel = (&self.pred_vx[..], &self.pred_vy[..]);
-        pair_pass(&self.pairs, &self.domain, &mut p, vel, &settings, &mut rate, &mut Workspace::default(), |_| {});
-        let (bx, by) = brute_force_forces(&self.domain, &p, vel, &settings);
+        let (mut vx, mut vy) = (self.pred_vx.clone(), self.pred_vy.clone());
+        let (vel, work) = ((&mut vx[..], &mut vy[..]), &mut Workspace::default());
+        pair_pass(&self.pairs, &self.domain, &mut p, vel, &settings, &mut rate, work, |_, _| {}, |(), ()| ());
+        let (bx, by) = brute_force_forces(&self.domain, &p, (&vx, &vy), &settings);
         let max_diff = (0..p.len()).map(|k| (p.fx[k] - bx[k]).abs().max((p.fy[k] - by[k]).abs())).fold(0.0, f64::max);
         let listed = listed_pairs_within_cutoff(&self.pairs, &p.x, &p.y, &p.id, &self.domain);
         // The list leaves out wall-wall pairs (no force, no substrate).
@@ -336,7 +357,13 @@ impl Simulation {
             || None,
             |a: Option<usize>, b| a.or(b),
         );
-        failing_chunk.and_then(|start| self.failure_from(start)).map_or(Ok(()), Err)
+        let Some(start) = failing_chunk else { return Ok(()) };
+        let (p, s) = (&self.particles, start..self.particles.len());
+        let (v, c) = ((&p.vx[s.clone()], &p.vy[s.clone()]), (&p.c_s[s.clone()], &p.c_b[s.clone()]));
+        let limits = self.health_limits();
+        let (q, what) =
+            first_problem(&p.x[s.clone()], &p.y[s.clone()], v, c, &p.kind[s], &limits).expect("a failing chunk");
+        Err(blow_up(self.step, p.id[start + q], &what))
     }
 
     /// The runaway speed of [`Self::check_health`] [r_c / time].
@@ -374,123 +401,127 @@ impl Simulation {
             fluid_y: self.allowed_y(Fluid),
             other_y: self.allowed_y(Biofilm),
             mobility: self.mobility,
+            runaway,
             runaway2: runaway * runaway,
         }
-    }
-
-    /// The error of the health test for the first failing slot at or after `from`, if any.
-    fn failure_from(&self, from: usize) -> Option<String> {
-        let (k, what) = (from..self.particles.len()).find_map(|k| self.problem(k).map(|what| (k, what)))?;
-        Some(format!("blow-up at step {}: particle id {}: {what}", self.step, self.particles.id[k]))
     }
 
     /// The health test made while the last step ran ([`Self::advance`]), which costs no pass
     /// of its own: the tests of [`Self::check_health`] on the positions and velocities after the
     /// step and on c_s and c_b as the step found them (so a failure of the substrate or biomass
-    /// update shows one step later). Ok before the first step.
+    /// update shows one step later). Ok before the first step. After a failure inside
+    /// [`Self::advance_by`] the particles may already have moved on by half a step.
     pub fn step_health(&self) -> Result<(), String> {
         self.step_failure.clone().map_or(Ok(()), Err)
     }
 
-    /// What is wrong with slot `k` for [`Self::check_health`], if anything.
-    fn problem(&self, k: usize) -> Option<String> {
-        let p = &self.particles;
-        for (name, v) in
-            [("x", p.x[k]), ("y", p.y[k]), ("vx", p.vx[k]), ("vy", p.vy[k]), ("c_s", p.c_s[k]), ("c_b", p.c_b[k])]
-        {
-            if !v.is_finite() {
-                return Some(format!("{name} = {v} is not finite"));
-            }
-        }
-        let runaway = self.runaway_speed();
-        let speed2 = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k];
-        if speed2 > runaway * runaway {
-            return Some(format!("speed {:.3} exceeds the runaway limit {runaway:.1}", speed2.sqrt()));
-        }
-        if !self.mobility.moves(p.kind[k]) {
-            return None;
-        }
-        if p.x[k] < 0.0 || p.x[k] >= self.domain.lx {
-            return Some(format!("x = {} left the box [0, {})", p.x[k], self.domain.lx));
-        }
-        let (lo, hi) = self.allowed_y(p.kind[k]);
-        if p.y[k] < lo || p.y[k] > hi {
-            return Some(format!("y = {} escaped [{lo}, {hi}]", p.y[k]));
-        }
-        None
-    }
-
     /// One time step (see ARCHITECTURE.md for the order of operations).
     pub fn advance(&mut self) {
-        let dt = self.config.dpd.dt;
-        let lambda = self.config.dpd.verlet_lambda;
-        let mobility = self.mobility;
-        let (lx, ly) = (self.domain.lx, self.domain.ly);
-        let (walls, inlet) = (self.walls.as_ref(), self.inlet.as_ref());
-        let (pairs, domain) = (&self.pairs, &self.domain);
-        // 1-2. Per chunk of particles, in parallel: positions and predicted velocities
-        // (Groot-Warren); periodic wrap, inlet and wall reflection; the displacements since the
-        // pair-list build.
+        self.advance_by(1);
+    }
+
+    /// `steps` time steps, or fewer when one fails its health test ([`Self::step_health`]).
+    /// Where nothing happens between two steps of the call (no substrate exchange, inoculation
+    /// or re-sort), steps 1-2 of the next step run in the phase that ends this one, on each piece
+    /// of particles while it is in cache: the same operations on the same values, so the results
+    /// are bit-identical to single steps.
+    pub fn advance_by(&mut self, steps: u64) {
+        let mut moved = None;
+        for left in (0..steps).rev() {
+            // 1-2. Positions and predicted velocities, boundaries, displacements (unless the last
+            // step did them).
+            let Moved { inflow, drift } = moved.take().unwrap_or_else(|| self.move_particles());
+            self.budget.substrate_inflow += from_fine(inflow);
+            self.step += 1;
+            // 3-4. Forces, velocities and the health test (and maybe 1-2 of the next step).
+            moved = self.finish_step(drift, left > 0 && self.nothing_after_step());
+            // 5. Substrate exchange, Monod uptake, growth and spreading.
+            if self.exchange.is_some() {
+                self.transport_and_react(self.config.dpd.dt);
+            }
+            // 6. Inoculation at the end of equilibration.
+            if self.inoculation_due() {
+                let b = &self.config.biofilm;
+                biomass::inoculate(
+                    &mut self.particles,
+                    b.inoculum,
+                    b.initial_biomass,
+                    &self.domain,
+                    self.config.seed,
+                    !self.mobility.biofilm_moves,
+                );
+                self.inoculated = true;
+            }
+            // 7. Occasional re-sort of storage by cell, for memory locality only.
+            if self.step.is_multiple_of(self.config.run.resort_interval) {
+                self.resort();
+            }
+            if self.step_failure.is_some() {
+                return;
+            }
+        }
+    }
+
+    /// Steps 1-2 of a time step for every particle, per chunk in parallel and piece by piece
+    /// ([`Mover::move_piece`]).
+    fn move_particles(&mut self) -> Moved {
+        let mover = Mover {
+            pairs: &self.pairs,
+            domain: &self.domain,
+            walls: self.walls.as_ref(),
+            inlet: self.inlet.as_ref(),
+            mobility: self.mobility,
+            dt: self.config.dpd.dt,
+            lambda: self.config.dpd.verlet_lambda,
+        };
         let len = chunk_len(self.particles.len());
         let chunks = self.particles.chunks(len).zip(self.pred_vx.chunks_mut(len)).zip(self.pred_vy.chunks_mut(len));
-        let (inflow, drift) = team::map_reduce(
+        team::map_reduce(
             chunks,
             |((c, px), py)| {
-                let (mut inflow, mut drift) = (0, Drift::EMPTY);
                 let pieces = c.pieces(PIECE).zip(px.chunks_mut(PIECE)).zip(py.chunks_mut(PIECE));
-                for ((mut c, px), py) in pieces {
-                    integrate::predict(&mut c, (&mut *px, &mut *py), mobility, dt, lambda);
-                    inflow += apply_boundaries(&mut c, (px, py), mobility, lx, ly, walls, inlet);
-                    drift = drift.union(pairs.drift(c.x, c.y, c.offset, domain));
-                }
-                (inflow, drift)
+                pieces.fold(Moved::default(), |m, ((mut c, px), py)| m.and(mover.move_piece(&mut c, (px, py))))
             },
-            || (0, Drift::EMPTY),
-            |a, b| (a.0 + b.0, a.1.union(b.1)),
+            Moved::default,
+            Moved::and,
+        )
+    }
+
+    /// Steps 3-4 of a time step: pair list (rebuilt when stale), pair forces and substrate
+    /// exchange rates at the new positions, then, in the phase that sums the forces and per
+    /// piece, the velocities and the health test (the first failure is kept), and with `fuse`
+    /// steps 1-2 of the next step, whose result it returns.
+    fn finish_step(&mut self, drift: Drift, fuse: bool) -> Option<Moved> {
+        let (limits, step) = (self.health_limits(), self.step);
+        let (failure, moved) = self.compute_forces(
+            drift,
+            |c, predicted, mover| {
+                integrate::correct(c, mover.mobility, mover.dt);
+                let failure = step_failure(c, &limits, step);
+                (failure, if fuse { mover.move_piece(c, predicted) } else { Moved::default() })
+            },
+            |a, b| (a.0.or(b.0), a.1.and(b.1)),
         );
-        self.budget.substrate_inflow += from_fine(inflow);
-        self.step += 1;
-        // 3. Pair list (rebuilt when stale), pair forces and substrate exchange rates at the new
-        //    positions; 4. then the velocities and the health test, per chunk in parallel, in
-        //    the phase that sums the forces (the first failing chunk is remembered).
-        let limits = self.health_limits();
-        let failing_chunk = AtomicUsize::new(usize::MAX);
-        self.compute_forces(drift, |c| {
-            integrate::correct(c, mobility, dt);
-            if !all_healthy(c.x, c.y, (c.vx, c.vy), (c.c_s, c.c_b), c.kind, &limits) {
-                failing_chunk.fetch_min(c.offset, Ordering::Relaxed);
-            }
-        });
-        let failing_chunk = failing_chunk.into_inner();
-        self.step_failure = (failing_chunk != usize::MAX).then(|| self.failure_from(failing_chunk)).flatten();
-        // 5. Substrate exchange, Monod uptake, growth and spreading.
-        if self.exchange.is_some() {
-            self.transport_and_react(dt);
-        }
-        // 6. Inoculation at the end of equilibration.
-        if self.config.biofilm.enabled && !self.inoculated && self.time() >= -1e-9 {
-            let b = &self.config.biofilm;
-            biomass::inoculate(
-                &mut self.particles,
-                b.inoculum,
-                b.initial_biomass,
-                &self.domain,
-                self.config.seed,
-                !self.mobility.biofilm_moves,
-            );
-            self.inoculated = true;
-        }
-        // 7. Occasional re-sort of storage by cell, for memory locality only.
-        if self.step.is_multiple_of(self.config.run.resort_interval) {
-            self.resort();
-        }
+        self.step_failure = failure;
+        fuse.then_some(moved)
+    }
+
+    /// Whether nothing happens between the end of this step and the start of the next: no
+    /// substrate exchange, no inoculation and no re-sort due.
+    fn nothing_after_step(&self) -> bool {
+        self.exchange.is_none() && !self.inoculation_due() && !self.step.is_multiple_of(self.config.run.resort_interval)
+    }
+
+    /// Whether the biofilm is inoculated at the end of this step: the end of equilibration.
+    fn inoculation_due(&self) -> bool {
+        self.config.biofilm.enabled && !self.inoculated && self.time() >= -1e-9
     }
 
     /// One step with every particle held in place: only substrate exchange, uptake and biomass
     /// change (Eqs. 19-20) act. Used by validation cases on frozen configurations.
     pub fn advance_frozen(&mut self) {
         self.step += 1;
-        self.compute_forces(self.drift(), |_| {});
+        self.forces_only(self.drift());
         self.transport_and_react(self.config.dpd.dt);
     }
 
@@ -557,7 +588,7 @@ impl Simulation {
                 count += 1;
             }
         }
-        self.compute_forces(self.drift(), |_| {});
+        self.forces_only(self.drift());
         count
     }
 
@@ -659,6 +690,96 @@ fn relaxed_fluid(config: &Config, lx: f64, ly: f64) -> Particles {
     p
 }
 
+/// What steps 1-2 of a time step need: the integrator's first half, the boundaries and the
+/// pair list whose displacements are tracked.
+struct Mover<'a> {
+    pairs: &'a PairList,
+    domain: &'a Domain,
+    walls: Option<&'a Walls>,
+    inlet: Option<&'a Inlet>,
+    mobility: Mobility,
+    /// Time step [time].
+    dt: f64,
+    /// Groot-Warren lambda of the predicted velocity (dimensionless).
+    lambda: f64,
+}
+
+impl Mover<'_> {
+    /// Steps 1-2 of a time step on one piece of particles with its predicted velocities:
+    /// positions and predicted velocities (Groot-Warren); periodic wrap, inlet and wall
+    /// reflection; the displacements since the pair-list build.
+    fn move_piece(&self, c: &mut Chunk, (px, py): (&mut [f64], &mut [f64])) -> Moved {
+        integrate::predict(c, (&mut *px, &mut *py), self.mobility, self.dt, self.lambda);
+        let (lx, ly) = (self.domain.lx, self.domain.ly);
+        let inflow = apply_boundaries(c, (px, py), self.mobility, lx, ly, self.walls, self.inlet);
+        Moved { inflow, drift: self.pairs.drift(c.x, c.y, c.offset, self.domain) }
+    }
+}
+
+/// What moving particles gives: the substrate brought in through the inlet [fine units of
+/// c_s] and the bounding box of the displacements since the pair-list build.
+#[derive(Clone, Copy, Debug, Default)]
+struct Moved {
+    inflow: i128,
+    drift: Drift,
+}
+
+impl Moved {
+    /// Both together (exact: an integer sum and a union of boxes).
+    fn and(self, other: Moved) -> Moved {
+        Moved { inflow: self.inflow + other.inflow, drift: self.drift.union(other.drift) }
+    }
+}
+
+/// The error of the health test of step `step` for the first failing particle of `c`, if any.
+fn step_failure(c: &Chunk, limits: &HealthLimits, step: u64) -> Option<String> {
+    let (v, conc) = ((&*c.vx, &*c.vy), (&*c.c_s, &*c.c_b));
+    if all_healthy(c.x, c.y, v, conc, c.kind, limits) {
+        return None;
+    }
+    let (q, what) = first_problem(c.x, c.y, v, conc, c.kind, limits)?;
+    Some(blow_up(step, c.id[q], &what))
+}
+
+/// The message of a failed health test.
+fn blow_up(step: u64, id: u32, what: &str) -> String {
+    format!("blow-up at step {step}: particle id {id}: {what}")
+}
+
+/// The first index of the slices failing a test of [`all_healthy`], and what is wrong there.
+fn first_problem(
+    x: &[f64],
+    y: &[f64],
+    (vx, vy): (&[f64], &[f64]),
+    (c_s, c_b): (&[f64], &[f64]),
+    kind: &[ParticleKind],
+    limits: &HealthLimits,
+) -> Option<(usize, String)> {
+    let problem = |k: usize| {
+        for (name, v) in [("x", x[k]), ("y", y[k]), ("vx", vx[k]), ("vy", vy[k]), ("c_s", c_s[k]), ("c_b", c_b[k])] {
+            if !v.is_finite() {
+                return Some(format!("{name} = {v} is not finite"));
+            }
+        }
+        let speed2 = vx[k] * vx[k] + vy[k] * vy[k];
+        if speed2 > limits.runaway2 {
+            return Some(format!("speed {:.3} exceeds the runaway limit {:.1}", speed2.sqrt(), limits.runaway));
+        }
+        if !limits.mobility.moves(kind[k]) {
+            return None;
+        }
+        if x[k] < 0.0 || x[k] >= limits.lx {
+            return Some(format!("x = {} left the box [0, {})", x[k], limits.lx));
+        }
+        let (lo, hi) = if kind[k] == ParticleKind::Fluid { limits.fluid_y } else { limits.other_y };
+        if y[k] < lo || y[k] > hi {
+            return Some(format!("y = {} escaped [{lo}, {hi}]", y[k]));
+        }
+        None
+    };
+    (0..x.len()).find_map(|k| problem(k).map(|what| (k, what)))
+}
+
 /// What [`Simulation::check_health`] allows: x in [0, `lx`), y in `fluid_y` for fluid and in
 /// `other_y` for moving biofilm (walls never move), squared speeds up to `runaway2`.
 struct HealthLimits {
@@ -669,7 +790,8 @@ struct HealthLimits {
     other_y: (f64, f64),
     /// Which kinds move (and so must stay inside).
     mobility: Mobility,
-    /// Squared runaway speed [(r_c / time)^2].
+    /// Runaway speed [r_c / time] and its square.
+    runaway: f64,
     runaway2: f64,
 }
 
