@@ -116,8 +116,11 @@ struct WorkerSums {
     dc: Vec<i64>,
 }
 
-/// What one worker keeps from pass to pass: its sums and its scratch.
+/// What one worker keeps from pass to pass: its sums and its scratch. Aligned to two cache
+/// lines, so that the workers of two threads share no line (each writes its batch length once
+/// per block), as [`Segment`].
 #[derive(Clone, Debug, Default)]
+#[repr(align(128))]
 struct Worker {
     sums: WorkerSums,
     batch: Batch,
