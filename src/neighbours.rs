@@ -184,7 +184,7 @@ pub struct Segment {
     second: Vec<u32>,
     /// Entries of the two vectors above that are valid (they only grow).
     len: usize,
-    /// The smallest range of slots the pairs touch.
+    /// The smallest range of slots the pairs touch; every slot when this is the only segment.
     window: Range<usize>,
 }
 
@@ -199,7 +199,8 @@ impl Segment {
         self.len == 0
     }
 
-    /// The smallest range of slots that the pairs touch (empty when there are none).
+    /// The smallest range of slots that the pairs touch, or every slot when this segment holds
+    /// every home cell (empty when there are no pairs).
     pub fn window(&self) -> Range<usize> {
         self.window.clone()
     }
@@ -296,6 +297,11 @@ impl Segment {
             self.listed.push((count - before) as u32);
         });
         self.len = count;
+        if self.homes == (0..cells.cell_count()) {
+            // The only segment: its window is every slot, without reading the entries back.
+            self.window = if count == 0 { 0..0 } else { 0..cells.cell_order().len() };
+            return;
+        }
         let (mut lo, mut hi) = (u32::MAX, 0u32);
         for k in 0..count {
             lo = lo.min(self.first[k].min(self.second[k]));
