@@ -280,9 +280,13 @@ impl Simulation {
             // In large systems storage is re-sorted by the pair list's cells before every few
             // rebuilds, so that the build and the pair pass walk memory nearly in order (results
             // do not depend on it); the rebuild then reuses that sort.
-            self.sort_scratch.order.clear();
-            self.sort_scratch.order.extend_from_slice(self.pairs.sorting_order(&self.particles.x, &self.particles.y));
-            self.permute_storage_by_scratch_order();
+            // The forces and exchange rates are about to be computed anew and are not permuted.
+            let order = self.pairs.sorting_order(&self.particles.x, &self.particles.y);
+            self.particles.permute_all_but_forces(order, &mut self.sort_scratch);
+            for v in [&mut self.pred_vx, &mut self.pred_vy] {
+                apply_permutation(v, order, &mut self.sort_scratch.values);
+            }
+            self.cells_current = false;
             self.pairs.storage_sorted();
         }
         let p = &self.particles;
@@ -595,14 +599,9 @@ impl Simulation {
     /// Re-sorts particle storage in cell order. Results do not depend on storage order.
     pub fn resort(&mut self) {
         self.cells.build(&self.particles.x, &self.particles.y);
-        self.sort_scratch.order.clear();
-        self.sort_scratch.order.extend_from_slice(self.cells.cell_order());
-        self.permute_storage_by_scratch_order();
-    }
-
-    /// Permutes storage by the order its callers put into `sort_scratch.order`.
-    fn permute_storage_by_scratch_order(&mut self) {
-        let order = std::mem::take(&mut self.sort_scratch.order);
+        let mut order = std::mem::take(&mut self.sort_scratch.order);
+        order.clear();
+        order.extend_from_slice(self.cells.cell_order());
         self.permute_storage(&order);
         self.sort_scratch.order = order;
     }

@@ -81,19 +81,18 @@ impl Particles {
     /// Reorders storage so that new slot k holds old slot `order[k]`; `scratch` is reused from
     /// call to call so that re-sorting does not allocate.
     pub fn permute(&mut self, order: &[u32], scratch: &mut PermuteScratch) {
+        self.permute_all_but_forces(order, scratch);
+        apply_permutation(&mut self.fx, order, &mut scratch.values);
+        apply_permutation(&mut self.fy, order, &mut scratch.values);
+    }
+
+    /// [`Self::permute`] of every array but the forces, which are left in the old order: for a
+    /// permutation just before the forces are computed anew.
+    pub fn permute_all_but_forces(&mut self, order: &[u32], scratch: &mut PermuteScratch) {
         debug_assert_eq!(order.len(), self.len());
         apply_permutation(&mut self.id, order, &mut scratch.ids);
         apply_permutation(&mut self.kind, order, &mut scratch.kinds);
-        for v in [
-            &mut self.x,
-            &mut self.y,
-            &mut self.vx,
-            &mut self.vy,
-            &mut self.fx,
-            &mut self.fy,
-            &mut self.c_s,
-            &mut self.c_b,
-        ] {
+        for v in [&mut self.x, &mut self.y, &mut self.vx, &mut self.vy, &mut self.c_s, &mut self.c_b] {
             apply_permutation(v, order, &mut scratch.values);
         }
     }
