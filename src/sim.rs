@@ -407,13 +407,15 @@ impl Simulation {
             mobility: self.mobility,
             runaway,
             runaway2: runaway * runaway,
+            exchange: self.exchange.is_some(),
         }
     }
 
     /// The health test made while the last step ran ([`Self::advance`]), which costs no pass
     /// of its own: the tests of [`Self::check_health`] on the positions and velocities after the
-    /// step and on c_s and c_b as the step found them (so a failure of the substrate or biomass
-    /// update shows one step later). Ok before the first step. After a failure inside
+    /// step and, when substrate is exchanged (otherwise no step changes them), on c_s and c_b as
+    /// the step found them (so a failure of the substrate or biomass update shows one step
+    /// later). Ok before the first step. After a failure inside
     /// [`Self::advance_by`] the particles may already have moved on by half a step.
     pub fn step_health(&self) -> Result<(), String> {
         self.step_failure.clone().map_or(Ok(()), Err)
@@ -733,7 +735,9 @@ impl Moved {
 /// The error of the health test of step `step` for the first failing particle of `c`, if any.
 fn step_failure(c: &Chunk, limits: &HealthLimits, step: u64) -> Option<String> {
     let (v, conc) = ((&*c.vx, &*c.vy), (&*c.c_s, &*c.c_b));
-    if all_healthy(c.x, c.y, v, conc, c.kind, limits) {
+    // Without substrate exchange no step changes c_s or c_b, and their test is left out.
+    let concentrations_ok = !limits.exchange || all_finite(conc.0, conc.1);
+    if all_moving_healthy(c.x, c.y, v, c.kind, limits) && concentrations_ok {
         return None;
     }
     let (q, what) = first_problem(c.x, c.y, v, conc, c.kind, limits)?;
@@ -792,31 +796,52 @@ struct HealthLimits {
     /// Runaway speed [r_c / time] and its square.
     runaway: f64,
     runaway2: f64,
+    /// Whether substrate is exchanged, the only way a step changes c_s and c_b (so that the
+    /// test during a step looks at them).
+    exchange: bool,
 }
 
-/// Whether every particle of the slices passes the health tests, without branches on the
-/// values (per-kind limits chosen by selects, all tests combined with `&`): a loop the compiler
-/// vectorises.
-#[multiversion(targets("x86_64+avx2"))]
+/// Whether every particle of the slices passes the health tests: positions and velocities
+/// ([`all_moving_healthy`]) and concentrations ([`all_finite`]).
 fn all_healthy(
     x: &[f64],
     y: &[f64],
-    (vx, vy): (&[f64], &[f64]),
+    v: (&[f64], &[f64]),
     (c_s, c_b): (&[f64], &[f64]),
+    kind: &[ParticleKind],
+    limits: &HealthLimits,
+) -> bool {
+    all_moving_healthy(x, y, v, kind, limits) & all_finite(c_s, c_b)
+}
+
+/// Whether every value of both slices is finite (a loop the compiler vectorises).
+#[multiversion(targets("x86_64+avx2"))]
+fn all_finite(a: &[f64], b: &[f64]) -> bool {
+    let b = &b[..a.len()];
+    let mut ok = true;
+    for k in 0..a.len() {
+        ok &= a[k].is_finite() & b[k].is_finite();
+    }
+    ok
+}
+
+/// The tests of [`all_healthy`] on positions and velocities, without branches on the values
+/// (per-kind limits chosen by selects, all tests combined with `&`): a loop the compiler
+/// vectorises.
+#[multiversion(targets("x86_64+avx2"))]
+fn all_moving_healthy(
+    x: &[f64],
+    y: &[f64],
+    (vx, vy): (&[f64], &[f64]),
     kind: &[ParticleKind],
     limits: &HealthLimits,
 ) -> bool {
     use ParticleKind::*;
     let n = x.len();
-    let (y, vx, vy, c_s, c_b, kind) = (&y[..n], &vx[..n], &vy[..n], &c_s[..n], &c_b[..n], &kind[..n]);
+    let (y, vx, vy, kind) = (&y[..n], &vx[..n], &vy[..n], &kind[..n]);
     let mut ok = true;
     for k in 0..n {
-        let finite = x[k].is_finite()
-            & y[k].is_finite()
-            & vx[k].is_finite()
-            & vy[k].is_finite()
-            & c_s[k].is_finite()
-            & c_b[k].is_finite();
+        let finite = x[k].is_finite() & y[k].is_finite() & vx[k].is_finite() & vy[k].is_finite();
         let slow = vx[k] * vx[k] + vy[k] * vy[k] <= limits.runaway2;
         let fluid = kind[k] == Fluid;
         let moves = limits.mobility.moves(kind[k]);
