@@ -24,6 +24,10 @@ from compare import find_ours, run_ours
 SIZES = ["50x20", "250x40", "500x98", "1250x198"]
 # Particle-steps per timed run: enough for a few seconds at ~200 ns per particle-step.
 WORK = 2.0e7
+# At least this many steps per run (a fifth of them in the short run): in the largest channel
+# the set-up (about 5 s at 10^6 particles) varies by about 0.5 s from run to run, which 15 timed
+# steps (the old minimum) could not outweigh; 80 timed steps, about 10 s, can.
+MIN_STEPS = 100
 
 
 def main():
@@ -42,8 +46,8 @@ def main():
         for size in args.sizes.split(","):
             length, width = (float(v) for v in size.split("x"))
             particles = round(4 * length * (width + 2))
-            steps = max(20, round(WORK / particles))
-            short = max(5, steps // 5)
+            steps = max(MIN_STEPS, round(WORK / particles))
+            short = max(MIN_STEPS // 5, steps // 5)
             # The body force scales as 1/W^2 so that the centre-line speed stays that of the
             # paper channel (g = 0.02 at W = 20, about 4 r_c / time).
             run_args = ["poiseuille",
