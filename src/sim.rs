@@ -286,7 +286,6 @@ impl Simulation {
             for v in [&mut self.pred_vx, &mut self.pred_vy] {
                 apply_permutation(v, order, &mut self.sort_scratch.values);
             }
-            self.cells_current = false;
             self.pairs.storage_sorted();
         }
         let p = &self.particles;
@@ -895,6 +894,23 @@ mod tests {
         let mut moved = sim.clone();
         moved.particles.y[wall] = -0.5;
         assert_eq!(moved.check_health(), Ok(()));
+    }
+
+    /// Steps taken together, with the first half of each next step in the phase that ends the
+    /// last, give the state of single steps bit for bit, across re-sorts and pair-list rebuilds.
+    #[test]
+    fn steps_taken_together_are_single_steps() {
+        let mut single = small_channel();
+        single.config.run.resort_interval = 7;
+        let mut together = single.clone();
+        for _ in 0..40 {
+            single.advance();
+        }
+        together.advance_by(25);
+        together.advance_by(15);
+        assert!(single.pair_list().generation() > 3, "the list was rebuilt");
+        assert_eq!((together.step, &together.particles), (single.step, &single.particles));
+        assert_eq!(together.budget, single.budget);
     }
 
     /// The test made during a step finds what the scan after it finds: nothing in a healthy
