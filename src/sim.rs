@@ -5,7 +5,7 @@ use std::borrow::Cow;
 
 use crate::biomass;
 use crate::cells::{CellList, Domain, brute_force_pairs};
-use crate::config::{BoxKind, Config, ConfigError, InitialFlow};
+use crate::config::{BoxKind, Config, ConfigError, Dpd, InitialFlow};
 use crate::fixed::from_fine;
 use crate::forces::{Mobility, PairTable};
 use crate::integrate;
@@ -298,15 +298,8 @@ impl Simulation {
         if self.mobility.biofilm_moves {
             settings.body_force[ParticleKind::Biofilm as usize] = self.biofilm_force;
         }
-        let mover = Mover {
-            pairs: &self.pairs,
-            domain: &self.domain,
-            walls: self.walls.as_ref(),
-            inlet: self.inlet.as_ref(),
-            mobility: self.mobility,
-            dt: self.config.dpd.dt,
-            lambda: self.config.dpd.verlet_lambda,
-        };
+        let (walls, inlet) = (self.walls.as_ref(), self.inlet.as_ref());
+        let mover = Mover::new(&self.pairs, &self.domain, walls, inlet, self.mobility, &self.config.dpd);
         let vel = (&mut self.pred_vx[..], &mut self.pred_vy[..]);
         let (p, rate, work) = (&mut self.particles, &mut self.rate, &mut self.work);
         let finish = |c: &mut Chunk, predicted: (&mut [f64], &mut [f64])| finish(c, predicted, &mover);
@@ -470,15 +463,8 @@ impl Simulation {
     /// Steps 1-2 of a time step for every particle, per chunk in parallel and piece by piece
     /// ([`Mover::move_piece`]).
     fn move_particles(&mut self) -> Moved {
-        let mover = Mover {
-            pairs: &self.pairs,
-            domain: &self.domain,
-            walls: self.walls.as_ref(),
-            inlet: self.inlet.as_ref(),
-            mobility: self.mobility,
-            dt: self.config.dpd.dt,
-            lambda: self.config.dpd.verlet_lambda,
-        };
+        let (walls, inlet) = (self.walls.as_ref(), self.inlet.as_ref());
+        let mover = Mover::new(&self.pairs, &self.domain, walls, inlet, self.mobility, &self.config.dpd);
         let len = chunk_len(self.particles.len());
         let chunks = self.particles.chunks(len).zip(self.pred_vx.chunks_mut(len)).zip(self.pred_vy.chunks_mut(len));
         team::map_reduce(
@@ -704,7 +690,20 @@ struct Mover<'a> {
     lambda: f64,
 }
 
-impl Mover<'_> {
+impl<'a> Mover<'a> {
+    /// The mover of a simulation's pair list, box, boundaries and kinds that move, with the time
+    /// step and lambda of `dpd`.
+    fn new(
+        pairs: &'a PairList,
+        domain: &'a Domain,
+        walls: Option<&'a Walls>,
+        inlet: Option<&'a Inlet>,
+        mobility: Mobility,
+        dpd: &Dpd,
+    ) -> Mover<'a> {
+        Mover { pairs, domain, walls, inlet, mobility, dt: dpd.dt, lambda: dpd.verlet_lambda }
+    }
+
     /// Steps 1-2 of a time step on one piece of particles with its predicted velocities:
     /// positions and predicted velocities (Groot-Warren); periodic wrap, inlet and wall
     /// reflection; the displacements since the pair-list build.
