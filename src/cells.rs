@@ -8,7 +8,7 @@
 
 use multiversion::multiversion;
 
-use crate::state::chunk_len;
+use crate::state::{SharedSlice, chunk_len};
 use std::ops::Range;
 
 /// The simulation box: x in [0, lx) always periodic; y in [y0, y0 + ly), periodic or bounded.
@@ -174,7 +174,7 @@ impl CellList {
             }
         }
         self.start[ncell] = place;
-        let members = SharedSlots(self.members.as_mut_ptr());
+        let members = SharedSlice::new(&mut self.members);
         let chunks = cell_of.chunks(len).zip(cursor.chunks_mut(ncell)).enumerate();
         crate::team::for_each(chunks, |(k, (cells, places))| {
             for (q, &c) in cells.iter().enumerate() {
@@ -183,7 +183,7 @@ impl CellList {
                 assert!(place < n);
                 // SAFETY: `place` is inside `members` (asserted), and the places of chunk k in
                 // cell c (after the chunks before k, before those after it) belong to no other
-                // chunk or cell, so no two threads write one entry; `members` outlives the phase.
+                // chunk or cell, so no two threads write one entry.
                 unsafe { members.write(place, (k * len + q) as u32) };
             }
         });
@@ -465,22 +465,6 @@ pub fn cell_list_pairs(cells: &CellList, x: &[f64], y: &[f64], id: &[u32], domai
 /// The half stencil as (column, row) offsets from a home cell: right, upper left, upper, upper
 /// right. The one stencil of the code ([`CellList::for_each_home_cell`] and [`CellList::candidate_weights`]).
 const STENCIL: [(isize, usize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
-
-/// The entries of [`CellList::members`] written by the chunks of a sort, each at its own places.
-#[derive(Clone, Copy)]
-struct SharedSlots(*mut u32);
-// SAFETY: the chunks of a sort write disjoint entries (see `CellList::build`).
-unsafe impl Send for SharedSlots {}
-unsafe impl Sync for SharedSlots {}
-
-impl SharedSlots {
-    /// # Safety
-    /// `place` must be inside the array, and no other thread may access that entry meanwhile.
-    unsafe fn write(self, place: usize, slot: u32) {
-        // SAFETY: as the caller guarantees.
-        unsafe { *self.0.add(place) = slot };
-    }
-}
 
 /// [`CellList::cell_index`] of each position (`x`, `y`) into `cells`.
 #[multiversion(targets("x86_64+avx2"))]

@@ -18,7 +18,7 @@ use crate::fixed::{FIXED_SCALE, to_fixed_lanes};
 use crate::forces::{PairCoefficients, PairTable, dpd_pair};
 use crate::neighbours::{PairList, Segment};
 use crate::rng::{LANES, Stream, pair_words, pair_words_lanes, unit_variance};
-use crate::state::{Chunk, PIECE, ParticleKind, Particles, chunk_len};
+use crate::state::{Chunk, PIECE, ParticleKind, Particles, SharedSlice, chunk_len};
 use crate::substrate::{ExchangeParams, exchange_pair};
 
 /// Word of the pair's Philox block used for the random force of Eq. (18).
@@ -114,6 +114,10 @@ struct WorkerSums {
     fx: Vec<i64>,
     fy: Vec<i64>,
     dc: Vec<i64>,
+    /// The slots of the window whose sums the phase that added them up set back to 0 (those of
+    /// this worker's own chunk), and whether that included the exchange sums.
+    cleared: Range<usize>,
+    cleared_substrate: bool,
 }
 
 /// What one worker keeps from pass to pass: its sums and its scratch. Aligned to two cache
@@ -127,8 +131,32 @@ struct Worker {
 }
 
 impl WorkerSums {
-    fn reset(&mut self, substrate: bool) {
-        let n = self.window.len();
+    /// Makes every sum over `window` 0. When the window is that of the last pass, only the
+    /// slots that the last adding-up left are cleared (see [`Self::cleared`]).
+    fn reset(&mut self, window: Range<usize>, substrate: bool) {
+        let n = window.len();
+        let kept = window == self.window
+            && self.fx.len() == n
+            && self.fy.len() == n
+            && (!substrate || self.cleared_substrate && self.dc.len() == n);
+        let cleared = std::mem::replace(&mut self.cleared, 0..0);
+        self.cleared_substrate = false;
+        self.window = window;
+        if kept && !cleared.is_empty() {
+            let start = self.window.start;
+            let left = [0..cleared.start - start, cleared.end - start..n];
+            for v in [&mut self.fx, &mut self.fy] {
+                for part in left.clone() {
+                    v[part].fill(0);
+                }
+            }
+            if substrate {
+                for part in left {
+                    self.dc[part].fill(0);
+                }
+            }
+            return;
+        }
         for v in [&mut self.fx, &mut self.fy] {
             v.clear();
             v.resize(n, 0);
@@ -137,6 +165,27 @@ impl WorkerSums {
         if substrate {
             self.dc.resize(n, 0);
         }
+    }
+}
+
+/// One worker's sums as the phase that adds them up shares them: every chunk reads them over
+/// its slots, and the chunk of the worker's own index then sets them back to 0 there (see
+/// [`pair_pass`]).
+#[derive(Clone, Copy)]
+struct SharedSums<'a> {
+    /// First slot of the window.
+    start: usize,
+    fx: SharedSlice<'a, i64>,
+    fy: SharedSlice<'a, i64>,
+    dc: SharedSlice<'a, i64>,
+}
+
+impl SharedSums<'_> {
+    /// The window's slots within `slots`, as indices of the sums.
+    fn within(&self, slots: &Range<usize>) -> Range<usize> {
+        let end = self.start + self.fx.len();
+        let (lo, hi) = (self.start.max(slots.start), end.min(slots.end));
+        if lo >= hi { 0..0 } else { lo - self.start..hi - self.start }
     }
 }
 
@@ -532,8 +581,7 @@ struct Job<'a> {
 fn run_worker(worker: &mut Worker, job: Job) {
     let Job { list, domain, p, vel, s } = job;
     let Worker { sums, batch } = worker;
-    sums.window = list.window();
-    sums.reset(s.exchange.is_some());
+    sums.reset(list.window(), s.exchange.is_some());
     let table = LaneTable::new(s);
     let entries = 0..list.len();
     let mut start = entries.start;
@@ -613,33 +661,44 @@ pub fn pair_pass<R: Send + Default>(
         crate::team::for_each(work.workers.iter_mut().zip(segments.iter()), run);
     }
     // The per-thread sums added slot by slot, in parallel chunks, plus the body force; then
-    // `finish` on each piece while its forces are in this core's cache.
+    // `finish` on each piece while its forces are in this core's cache. Chunk k sets the sums
+    // of worker k (the same thread's, in the same cache) back to 0 as it reads them, so that
+    // the next pass need not clear them again.
     let len = chunk_len(n);
     let body_force = settings.body_force;
     work.total.resize(n.div_ceil(len) * PIECE, 0);
-    let workers = &work.workers;
+    let workers = work.workers.len();
+    let mut shared = [None; crate::team::MAX_THREADS];
+    for (view, w) in shared.iter_mut().zip(work.workers.iter_mut()) {
+        let WorkerSums { window, fx, fy, dc, .. } = &mut w.sums;
+        let (fx, fy, dc) = (SharedSlice::new(fx), SharedSlice::new(fy), SharedSlice::new(dc));
+        *view = Some(SharedSums { start: window.start, fx, fy, dc });
+    }
+    let sums = &shared[..workers];
     let (vx, vy) = vel;
     let chunks = p.chunks(len).zip(rate.chunks_mut(len)).zip(vx.chunks_mut(len)).zip(vy.chunks_mut(len));
-    let chunks = chunks.zip(work.total.chunks_mut(PIECE));
-    crate::team::map_reduce(
+    let chunks = chunks.zip(work.total.chunks_mut(PIECE)).enumerate();
+    let result = crate::team::map_reduce(
         chunks,
-        |((((c, rate), vx), vy), total)| {
+        |(k, ((((c, rate), vx), vy), total))| {
             // Piece by piece, so that the sums, the forces and what `finish` reads stay in cache.
             let pieces =
                 c.pieces(PIECE).zip(rate.chunks_mut(PIECE)).zip(vx.chunks_mut(PIECE)).zip(vy.chunks_mut(PIECE));
+            let own = sums.get(k).copied().flatten();
             let mut result = R::default();
             for (((mut c, rate), vx), vy) in pieces {
-                let (first, total) = (c.offset, &mut total[..c.len()]);
-                total_of(total, first, workers, |w| &w.sums.fx);
+                let slots = c.offset..c.offset + c.len();
+                let total = &mut total[..c.len()];
+                total_of(total, &slots, sums, own, |w| w.fx);
                 for ((f, t), kind) in c.fx.iter_mut().zip(&*total).zip(c.kind) {
                     *f = *t as f64 / FIXED_SCALE + body_force[*kind as usize];
                 }
-                total_of(total, first, workers, |w| &w.sums.fy);
+                total_of(total, &slots, sums, own, |w| w.fy);
                 for (f, t) in c.fy.iter_mut().zip(&*total) {
                     *f = *t as f64 / FIXED_SCALE;
                 }
                 if substrate {
-                    total_of(total, first, workers, |w| &w.sums.dc);
+                    total_of(total, &slots, sums, own, |w| w.dc);
                     for q in 0..rate.len() {
                         rate[q] = total[q] as f64 / FIXED_SCALE;
                     }
@@ -650,25 +709,46 @@ pub fn pair_pass<R: Send + Default>(
         },
         R::default,
         &combine,
-    )
+    );
+    // What the chunks set back to 0: worker k's window within chunk k.
+    for (k, w) in work.workers.iter_mut().enumerate() {
+        let chunk = (k * len).min(n)..((k + 1) * len).min(n);
+        let window = &w.sums.window;
+        let (lo, hi) = (window.start.max(chunk.start), window.end.min(chunk.end));
+        w.sums.cleared = if lo < hi { lo..hi } else { 0..0 };
+        w.sums.cleared_substrate = substrate;
+    }
+    result
 }
 
-/// The sum over `workers` of their fixed-point sums `pick` for slots `first..first +
-/// total.len()`, into `total`: each worker's window is added where it overlaps (plain loops over
-/// slices, which the compiler vectorises).
-fn total_of(total: &mut [i64], first: usize, workers: &[Worker], pick: fn(&Worker) -> &Vec<i64>) {
+/// The sum over the workers' `sums` of their fixed-point sums `pick` for `slots` into `total`
+/// (one entry per slot): each worker's window is added where it overlaps (plain loops over
+/// slices, which the compiler vectorises). Then the sums of `own` over `slots` are set to 0.
+fn total_of<'a>(
+    total: &mut [i64],
+    slots: &Range<usize>,
+    sums: &[Option<SharedSums<'a>>],
+    own: Option<SharedSums<'a>>,
+    pick: fn(&SharedSums<'a>) -> SharedSlice<'a, i64>,
+) {
     total.fill(0);
-    let end = first + total.len();
-    for w in workers {
-        let window = &w.sums.window;
-        let (lo, hi) = (window.start.max(first), window.end.min(end));
-        if lo >= hi {
+    for w in sums.iter().flatten() {
+        let within = w.within(slots);
+        if within.is_empty() {
             continue;
         }
-        let sums = &pick(w)[lo - window.start..hi - window.start];
-        for (t, s) in total[lo - first..hi - first].iter_mut().zip(sums) {
+        let at = w.start + within.start - slots.start;
+        // SAFETY: the workers are done, and only the chunk of `own` writes these sums, after
+        // reading them (below); the chunks cover disjoint slots.
+        let part = unsafe { pick(w).slots(within) };
+        for (t, s) in total[at..at + part.len()].iter_mut().zip(part) {
             *t += s;
         }
+    }
+    if let Some(w) = own {
+        // SAFETY: these slots belong to this chunk alone, and the sums of `own` are written by
+        // the chunk of the same index only.
+        unsafe { pick(&w).slots_mut(w.within(slots)) }.fill(0);
     }
 }
 

@@ -912,6 +912,39 @@ mod tests {
         assert_eq!(together.budget, single.budget);
     }
 
+    /// The pass's per-thread sums are set back to 0 as they are added up and kept from pass to
+    /// pass: after steps on one and on two threads (windows that change at rebuilds and
+    /// re-sorts), the forces and exchange rates with the kept buffers are those of fresh ones,
+    /// bit for bit, with substrate (fig2) and without (poiseuille).
+    #[test]
+    fn kept_pass_buffers_give_the_forces_of_fresh_ones() {
+        for name in ["poiseuille", "fig2"] {
+            let mut config = preset(name).expect("preset");
+            (config.geometry.length, config.geometry.wall_relaxation) = (30.0, 0.1);
+            config.run.resort_interval = 7;
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+                pool.install(|| {
+                    let mut sim = Simulation::new(&config).expect("simulation");
+                    assert!(sim.particles.len() >= 2_048, "one chunk per thread on two threads");
+                    for step in 1..=24 {
+                        sim.advance();
+                        if step % 6 == 0 {
+                            let (mut kept, mut fresh) = (sim.clone(), sim.clone());
+                            fresh.work = Workspace::default();
+                            kept.forces_only(kept.drift());
+                            fresh.forces_only(fresh.drift());
+                            let forces =
+                                |s: &Simulation| (s.particles.fx.clone(), s.particles.fy.clone(), s.rate.clone());
+                            assert!(forces(&kept) == forces(&fresh), "{name}, {threads} threads, step {step}");
+                        }
+                    }
+                    assert!(sim.pair_list().generation() > 3, "the list was rebuilt");
+                });
+            }
+        }
+    }
+
     /// The test made during a step finds what the scan after it finds: nothing in a healthy
     /// step, and the runaway particle when a velocity is spoilt before the step.
     #[test]

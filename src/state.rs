@@ -1,6 +1,9 @@
 //! Particle state as a struct of arrays, with stable ids apart from storage order, and its
 //! views in contiguous chunks for the per-particle phases of a step.
 
+use std::marker::PhantomData;
+use std::ops::Range;
+
 /// The phase a particle represents (Sec. II.B): liquid, biofilm or substratum.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[repr(u8)]
@@ -239,6 +242,80 @@ impl Particles {
     /// The particles in consecutive chunks of `len` >= 1 slots (the last may be shorter).
     pub fn chunks(&mut self, len: usize) -> impl Iterator<Item = Chunk<'_>> {
         self.whole().pieces(len)
+    }
+}
+
+/// A slice whose slots the threads of one parallel phase share, each writing slots that no
+/// other thread reads or writes meanwhile (for example the places of a counting sort, or the
+/// per-thread sums of the pair pass that another thread adds up). Reads and writes go through
+/// the raw pointer, so that no reference covers slots another thread writes.
+#[derive(Debug)]
+pub struct SharedSlice<'a, T> {
+    ptr: *mut T,
+    len: usize,
+    _borrow: PhantomData<&'a mut [T]>,
+}
+
+impl<T> Clone for SharedSlice<'_, T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T> Copy for SharedSlice<'_, T> {}
+
+// SAFETY: the slice is only reached through the unsafe methods below, whose callers promise
+// that no slot is written by one thread while another reads or writes it.
+unsafe impl<T: Send + Sync> Send for SharedSlice<'_, T> {}
+unsafe impl<T: Send + Sync> Sync for SharedSlice<'_, T> {}
+
+impl<'a, T: Copy> SharedSlice<'a, T> {
+    /// The slice `v`, borrowed for the phase.
+    pub fn new(v: &'a mut [T]) -> SharedSlice<'a, T> {
+        SharedSlice { ptr: v.as_mut_ptr(), len: v.len(), _borrow: PhantomData }
+    }
+
+    /// Number of slots.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether there are no slots.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Writes `value` into slot `k`.
+    ///
+    /// # Safety
+    /// `k` is inside the slice, and no other thread reads or writes slot `k` meanwhile.
+    #[inline(always)]
+    pub unsafe fn write(&self, k: usize, value: T) {
+        debug_assert!(k < self.len);
+        // SAFETY: in bounds, and accessed by this thread only (the caller's promise).
+        unsafe { *self.ptr.add(k) = value };
+    }
+
+    /// Slots `range` as a slice to read.
+    ///
+    /// # Safety
+    /// No other thread writes these slots while the returned slice lives.
+    #[inline]
+    pub unsafe fn slots(&self, range: Range<usize>) -> &'a [T] {
+        assert!(range.start <= range.end && range.end <= self.len, "slots {range:?} of {}", self.len);
+        // SAFETY: in bounds (asserted), and not written meanwhile (the caller's promise).
+        unsafe { std::slice::from_raw_parts(self.ptr.add(range.start), range.len()) }
+    }
+
+    /// Slots `range` as a slice of their own.
+    ///
+    /// # Safety
+    /// No other thread reads or writes these slots while the returned slice lives.
+    #[inline]
+    pub unsafe fn slots_mut(&self, range: Range<usize>) -> &'a mut [T] {
+        assert!(range.start <= range.end && range.end <= self.len, "slots {range:?} of {}", self.len);
+        // SAFETY: in bounds (asserted), and accessed by this thread only (the caller's promise).
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.add(range.start), range.len()) }
     }
 }
 
