@@ -118,6 +118,7 @@ fn settings<'a>(table: &'a PairTable, sim: &Simulation, exchange: Option<Exchang
         inv_sqrt_dt: 1.0 / sim.config.dpd.dt.sqrt(),
         exchange,
         body_force: [0.0; ParticleKind::COUNT],
+        store_forces: true,
         exchange_across_x: false,
     }
 }

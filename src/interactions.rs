@@ -196,6 +196,9 @@ pub struct Workspace {
     /// Per chunk, the workers' fixed-point sums added for one piece of its slots (scratch of
     /// the final sum).
     total: Vec<i64>,
+    /// Per chunk, the forces of one piece when they are not stored (x, then y; see
+    /// [`PassSettings::store_forces`]).
+    forces: Vec<f64>,
 }
 
 /// What the pair pass needs besides positions and velocities.
@@ -216,6 +219,10 @@ pub struct PassSettings<'a> {
     /// Force along x added to the pair force of each particle, per kind (index
     /// `ParticleKind as usize`) [energy / r_c]: the body force that drives the flow.
     pub body_force: [f64; ParticleKind::COUNT],
+    /// Whether the forces are stored in the particles' arrays. When not, they are handed to
+    /// `finish` in a buffer of the piece only: for a step whose next step starts in `finish`
+    /// and computes them anew before anything reads them.
+    pub store_forces: bool,
     /// Whether substrate is exchanged across the periodic x boundary. In the channel it is not:
     /// the boundary is the inlet/outlet plane, where fresh fluid enters with the inlet
     /// concentration and the outlet has no diffusive flux back into the inlet.
@@ -677,16 +684,24 @@ pub fn pair_pass<R: Send + Default>(
     let sums = &shared[..workers];
     let (vx, vy) = vel;
     let chunks = p.chunks(len).zip(rate.chunks_mut(len)).zip(vx.chunks_mut(len)).zip(vy.chunks_mut(len));
-    let chunks = chunks.zip(work.total.chunks_mut(PIECE)).enumerate();
+    work.forces.resize(n.div_ceil(len) * 2 * PIECE, 0.0);
+    let chunks = chunks.zip(work.total.chunks_mut(PIECE).zip(work.forces.chunks_mut(2 * PIECE))).enumerate();
     let result = crate::team::map_reduce(
         chunks,
-        |(k, ((((c, rate), vx), vy), total))| {
+        |(k, ((((c, rate), vx), vy), (total, forces)))| {
             // Piece by piece, so that the sums, the forces and what `finish` reads stay in cache.
             let pieces =
                 c.pieces(PIECE).zip(rate.chunks_mut(PIECE)).zip(vx.chunks_mut(PIECE)).zip(vy.chunks_mut(PIECE));
             let own = sums.get(k).copied().flatten();
+            let (buffer_x, buffer_y) = forces.split_at_mut(PIECE);
             let mut result = R::default();
-            for (((mut c, rate), vx), vy) in pieces {
+            for (((c, rate), vx), vy) in pieces {
+                let mut c = if settings.store_forces {
+                    c
+                } else {
+                    let m = c.len();
+                    Chunk { fx: &mut buffer_x[..m], fy: &mut buffer_y[..m], ..c }
+                };
                 let slots = c.offset..c.offset + c.len();
                 let total = &mut total[..c.len()];
                 total_of(total, &slots, sums, own, |w| w.fx);

@@ -267,6 +267,7 @@ impl Simulation {
     fn compute_forces<R: Send + Default>(
         &mut self,
         drift: Drift,
+        store_forces: bool,
         finish: impl Fn(&mut Chunk, (&mut [f64], &mut [f64]), &Mover) -> R + Sync,
         combine: impl Fn(R, R) -> R + Sync,
     ) -> R {
@@ -295,6 +296,7 @@ impl Simulation {
         let mut settings = settings_for(&self.table, &self.config, self.noise_stream, self.step, self.exchange);
         // The body force drives the fluid; moving biofilm gets `biofilm_force` (0 in runs).
         settings.body_force[ParticleKind::Fluid as usize] = self.config.dpd.body_force;
+        settings.store_forces = store_forces;
         if self.mobility.biofilm_moves {
             settings.body_force[ParticleKind::Biofilm as usize] = self.biofilm_force;
         }
@@ -308,7 +310,7 @@ impl Simulation {
 
     /// [`Self::compute_forces`] with nothing after the sums.
     fn forces_only(&mut self, drift: Drift) {
-        self.compute_forces(drift, |_, _, _| {}, |(), ()| ());
+        self.compute_forces(drift, true, |_, _, _| {}, |(), ()| ());
     }
 
     /// Largest difference [energy / r_c] between the pair forces of the pair-list pass (with the
@@ -484,8 +486,11 @@ impl Simulation {
     /// steps 1-2 of the next step, whose result it returns.
     fn finish_step(&mut self, drift: Drift, fuse: bool) -> Option<Moved> {
         let (limits, step) = (self.health_limits(), self.step);
+        // A fused step's forces are used up by correct and predict on the piece: the next
+        // step computes them anew before anything reads them.
         let (failure, moved) = self.compute_forces(
             drift,
+            !fuse,
             |c, predicted, mover| {
                 integrate::correct(c, mover.mobility, mover.dt);
                 let failure = step_failure(c, &limits, step);
@@ -633,6 +638,7 @@ fn settings_for<'a>(
         inv_sqrt_dt: 1.0 / config.dpd.dt.sqrt(),
         exchange,
         body_force: [0.0; ParticleKind::COUNT],
+        store_forces: true,
         exchange_across_x: config.geometry.kind == BoxKind::Periodic,
     }
 }
