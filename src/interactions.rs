@@ -106,18 +106,20 @@ fn lanes<T: Copy>(v: &[T], first: usize) -> &[T; LANES] {
     v[first..first + LANES].try_into().expect("LANES elements")
 }
 
-/// Fixed-point sums of one worker over its window of slots.
+/// Fixed-point sums of one worker: one entry per slot, of which only the window is written.
+/// Outside `dirty` (and `dirty_dc` for the exchange) every entry is 0, so that a pass clears only
+/// what the last one left.
 #[derive(Clone, Debug, Default)]
 struct WorkerSums {
-    /// Slots its segment touches; the sums are indexed by slot - window.start.
+    /// Slots its segment touches in this pass.
     window: Range<usize>,
     fx: Vec<i64>,
     fy: Vec<i64>,
     dc: Vec<i64>,
-    /// The slots of the window whose sums the phase that added them up set back to 0 (those of
-    /// this worker's own chunk), and whether that included the exchange sums.
-    cleared: Range<usize>,
-    cleared_substrate: bool,
+    /// The slots that may hold sums of forces, and of exchange rates: the window of the last
+    /// pass (that exchanged substrate) less the slots the adding-up set back to 0.
+    dirty: [Range<usize>; 2],
+    dirty_dc: [Range<usize>; 2],
 }
 
 /// What one worker keeps from pass to pass: its sums and its scratch. Aligned to two cache
@@ -131,39 +133,39 @@ struct Worker {
 }
 
 impl WorkerSums {
-    /// Makes every sum over `window` 0. When the window is that of the last pass, only the
-    /// slots that the last adding-up left are cleared (see [`Self::cleared`]).
-    fn reset(&mut self, window: Range<usize>, substrate: bool) {
-        let n = window.len();
-        let kept = window == self.window
-            && self.fx.len() == n
-            && self.fy.len() == n
-            && (!substrate || self.cleared_substrate && self.dc.len() == n);
-        let cleared = std::mem::replace(&mut self.cleared, 0..0);
-        self.cleared_substrate = false;
-        self.window = window;
-        if kept && !cleared.is_empty() {
-            let start = self.window.start;
-            let left = [0..cleared.start - start, cleared.end - start..n];
-            for v in [&mut self.fx, &mut self.fy] {
-                for part in left.clone() {
-                    v[part].fill(0);
-                }
+    /// Makes every sum 0 for a pass over `n` particles whose segment touches `window`: only
+    /// what the last pass left is cleared.
+    fn reset(&mut self, n: usize, window: Range<usize>, substrate: bool) {
+        if self.fx.len() != n || self.fy.len() != n {
+            (self.fx, self.fy) = (vec![0; n], vec![0; n]);
+        } else {
+            for part in self.dirty.clone() {
+                self.fx[part.clone()].fill(0);
+                self.fy[part].fill(0);
             }
-            if substrate {
-                for part in left {
+        }
+        self.dirty = [window.clone(), 0..0];
+        if substrate {
+            if self.dc.len() != n {
+                self.dc = vec![0; n];
+            } else {
+                for part in self.dirty_dc.clone() {
                     self.dc[part].fill(0);
                 }
             }
-            return;
+            self.dirty_dc = [window.clone(), 0..0];
         }
-        for v in [&mut self.fx, &mut self.fy] {
-            v.clear();
-            v.resize(n, 0);
-        }
-        self.dc.clear();
+        self.window = window;
+    }
+
+    /// The adding-up has set the sums of `cleared` back to 0 (and the exchange sums too, with
+    /// `substrate`).
+    fn cleared(&mut self, cleared: Range<usize>, substrate: bool) {
+        let w = &self.window;
+        let (lo, hi) = (w.start.max(cleared.start), w.end.min(cleared.end));
+        self.dirty = if lo < hi { [w.start..lo, hi..w.end] } else { [w.clone(), 0..0] };
         if substrate {
-            self.dc.resize(n, 0);
+            self.dirty_dc = self.dirty.clone();
         }
     }
 }
@@ -173,19 +175,18 @@ impl WorkerSums {
 /// [`pair_pass`]).
 #[derive(Clone, Copy)]
 struct SharedSums<'a> {
-    /// First slot of the window.
-    start: usize,
+    /// The worker's window (first and last slot + 1).
+    window: (usize, usize),
     fx: SharedSlice<'a, i64>,
     fy: SharedSlice<'a, i64>,
     dc: SharedSlice<'a, i64>,
 }
 
 impl SharedSums<'_> {
-    /// The window's slots within `slots`, as indices of the sums.
+    /// The slots of the window within `slots`.
     fn within(&self, slots: &Range<usize>) -> Range<usize> {
-        let end = self.start + self.fx.len();
-        let (lo, hi) = (self.start.max(slots.start), end.min(slots.end));
-        if lo >= hi { 0..0 } else { lo - self.start..hi - self.start }
+        let (lo, hi) = (self.window.0.max(slots.start), self.window.1.min(slots.end));
+        if lo >= hi { 0..0 } else { lo..hi }
     }
 }
 
@@ -489,16 +490,15 @@ fn evaluate_lanes(batch: &mut Batch, first: usize, s: &PassSettings, t: &LaneTab
 #[inline(always)]
 fn scatter_sums(sums: &mut WorkerSums, batch: &Batch, substrate: bool) {
     let m = batch.len;
-    let start = sums.window.start;
-    let w = sums.window.len();
+    let n = sums.fx.len();
     let (a, b) = (&batch.a[..m], &batch.b[..m]);
     let (qx, qy) = (&batch.qx[..m], &batch.qy[..m]);
-    let (sum_x, sum_y) = (&mut sums.fx[..w], &mut sums.fy[..w]);
+    let (sum_x, sum_y) = (&mut sums.fx[..n], &mut sums.fy[..n]);
     for k in 0..m {
-        let (sa, sb) = (a[k] as usize - start, b[k] as usize - start);
-        debug_assert!(sa < w && sb < w);
-        // SAFETY: the window holds every slot of the segment's pairs (`Segment::window`), and
-        // the sums are sized to it (`WorkerSums::reset`).
+        let (sa, sb) = (a[k] as usize, b[k] as usize);
+        debug_assert!(sums.window.contains(&sa) && sums.window.contains(&sb));
+        // SAFETY: the slots come from a list built for these particles (`pair_pass` checks the
+        // count), and the sums hold one entry per particle (`WorkerSums::reset`).
         unsafe {
             *sum_x.get_unchecked_mut(sa) += qx[k];
             *sum_y.get_unchecked_mut(sa) += qy[k];
@@ -507,10 +507,9 @@ fn scatter_sums(sums: &mut WorkerSums, batch: &Batch, substrate: bool) {
         }
     }
     if substrate {
-        let (qc, sum_c) = (&batch.qc[..m], &mut sums.dc[..w]);
+        let (qc, sum_c) = (&batch.qc[..m], &mut sums.dc[..n]);
         for k in 0..m {
-            let (sa, sb) = (a[k] as usize - start, b[k] as usize - start);
-            debug_assert!(sa < w && sb < w);
+            let (sa, sb) = (a[k] as usize, b[k] as usize);
             // SAFETY: as above.
             unsafe {
                 *sum_c.get_unchecked_mut(sa) += qc[k];
@@ -588,7 +587,7 @@ struct Job<'a> {
 fn run_worker(worker: &mut Worker, job: Job) {
     let Job { list, domain, p, vel, s } = job;
     let Worker { sums, batch } = worker;
-    sums.reset(list.window(), s.exchange.is_some());
+    sums.reset(p.len(), list.window(), s.exchange.is_some());
     let table = LaneTable::new(s);
     let entries = 0..list.len();
     let mut start = entries.start;
@@ -679,7 +678,7 @@ pub fn pair_pass<R: Send + Default>(
     for (view, w) in shared.iter_mut().zip(work.workers.iter_mut()) {
         let WorkerSums { window, fx, fy, dc, .. } = &mut w.sums;
         let (fx, fy, dc) = (SharedSlice::new(fx), SharedSlice::new(fy), SharedSlice::new(dc));
-        *view = Some(SharedSums { start: window.start, fx, fy, dc });
+        *view = Some(SharedSums { window: (window.start, window.end), fx, fy, dc });
     }
     let sums = &shared[..workers];
     let (vx, vy) = vel;
@@ -725,13 +724,9 @@ pub fn pair_pass<R: Send + Default>(
         R::default,
         &combine,
     );
-    // What the chunks set back to 0: worker k's window within chunk k.
+    // What the chunks set back to 0: worker k's sums within chunk k.
     for (k, w) in work.workers.iter_mut().enumerate() {
-        let chunk = (k * len).min(n)..((k + 1) * len).min(n);
-        let window = &w.sums.window;
-        let (lo, hi) = (window.start.max(chunk.start), window.end.min(chunk.end));
-        w.sums.cleared = if lo < hi { lo..hi } else { 0..0 };
-        w.sums.cleared_substrate = substrate;
+        w.sums.cleared((k * len).min(n)..((k + 1) * len).min(n), substrate);
     }
     result
 }
@@ -752,7 +747,7 @@ fn total_of<'a>(
         if within.is_empty() {
             continue;
         }
-        let at = w.start + within.start - slots.start;
+        let at = within.start - slots.start;
         // SAFETY: the workers are done, and only the chunk of `own` writes these sums, after
         // reading them (below); the chunks cover disjoint slots.
         let part = unsafe { pick(w).slots(within) };
