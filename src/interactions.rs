@@ -674,6 +674,7 @@ pub fn pair_pass<R: Send + Default>(
     let body_force = settings.body_force;
     work.total.resize(n.div_ceil(len) * PIECE, 0);
     let workers = work.workers.len();
+    assert!(workers <= crate::team::MAX_THREADS, "at most one worker per thread of a team");
     let mut shared = [None; crate::team::MAX_THREADS];
     for (view, w) in shared.iter_mut().zip(work.workers.iter_mut()) {
         let WorkerSums { window, fx, fy, dc, .. } = &mut w.sums;
