@@ -262,8 +262,9 @@ impl Simulation {
     /// evaluates the pair pass and body force at the current positions with the predicted
     /// velocities; the noise is that of step `self.step`; then `finish` on each piece of
     /// particles with its predicted velocities and the [`Mover`] of the next step, its results
-    /// combined by `combine` (see [`pair_pass`]). The width-r_c cell list is left to be built
-    /// when spreading needs it.
+    /// combined by `combine` (see [`pair_pass`]). The forces are stored in the particles' arrays
+    /// unless `store_forces` is false ([`PassSettings::store_forces`]). The width-r_c cell list
+    /// is left to be built when spreading needs it.
     fn compute_forces<R: Send + Default>(
         &mut self,
         drift: Drift,
@@ -933,6 +934,7 @@ mod tests {
                 pool.install(|| {
                     let mut sim = Simulation::new(&config).expect("simulation");
                     assert!(sim.particles.len() >= 2_048, "one chunk per thread on two threads");
+                    assert_eq!(sim.exchange.is_some(), name == "fig2", "substrate exchanged in fig2 only");
                     for step in 1..=24 {
                         sim.advance();
                         if step % 6 == 0 {
