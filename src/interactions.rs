@@ -161,9 +161,8 @@ impl WorkerSums {
     /// The adding-up has set the sums of `cleared` back to 0 (and the exchange sums too, with
     /// `substrate`).
     fn cleared(&mut self, cleared: Range<usize>, substrate: bool) {
-        let w = &self.window;
-        let (lo, hi) = (w.start.max(cleared.start), w.end.min(cleared.end));
-        self.dirty = if lo < hi { [w.start..lo, hi..w.end] } else { [w.clone(), 0..0] };
+        let (w, own) = (&self.window, overlap(&self.window, &cleared));
+        self.dirty = if own.is_empty() { [w.clone(), 0..0] } else { [w.start..own.start, own.end..w.end] };
         if substrate {
             self.dirty_dc = self.dirty.clone();
         }
@@ -185,9 +184,14 @@ struct SharedSums<'a> {
 impl SharedSums<'_> {
     /// The slots of the window within `slots`.
     fn within(&self, slots: &Range<usize>) -> Range<usize> {
-        let (lo, hi) = (self.window.0.max(slots.start), self.window.1.min(slots.end));
-        if lo >= hi { 0..0 } else { lo..hi }
+        overlap(&(self.window.0..self.window.1), slots)
     }
+}
+
+/// The slots in both ranges (empty, 0..0, when there are none).
+fn overlap(a: &Range<usize>, b: &Range<usize>) -> Range<usize> {
+    let (lo, hi) = (a.start.max(b.start), a.end.min(b.end));
+    if lo < hi { lo..hi } else { 0..0 }
 }
 
 /// Buffers reused from step to step (no allocation per step once sized).
@@ -633,7 +637,8 @@ fn run_worker_dispatch(worker: &mut Worker, job: Job) {
 
 /// Runs the pair pass over the pairs of `list` (which must be up to date for the current
 /// positions, see [`PairList::update`]): writes the pair force plus the body force of
-/// `settings` into `p.fx`, `p.fy` [energy / r_c] (velocities for the dissipative force are `vel`,
+/// `settings` into `p.fx`, `p.fy` [energy / r_c] (or, without [`PassSettings::store_forces`],
+/// into a buffer of each piece that `finish` sees as the piece's forces) (velocities for the dissipative force are `vel`,
 /// the predicted velocities of the integrator [r_c / time]) and, when substrate is exchanged, the
 /// exchange rate into `rate` [1 / time]. One worker per segment of the list, in parallel. Then,
 /// per chunk of particles in parallel and piece by piece, the sums and `finish` on the piece and

@@ -275,16 +275,6 @@ impl<'a, T: Copy> SharedSlice<'a, T> {
         SharedSlice { ptr: v.as_mut_ptr(), len: v.len(), _borrow: PhantomData }
     }
 
-    /// Number of slots.
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
-    /// Whether there are no slots.
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-
     /// Writes `value` into slot `k`.
     ///
     /// # Safety
