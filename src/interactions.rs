@@ -18,7 +18,7 @@ use crate::fixed::{FIXED_SCALE, to_fixed_lanes};
 use crate::forces::{PairCoefficients, PairTable, dpd_pair};
 use crate::neighbours::{PairList, Segment};
 use crate::rng::{LANES, Stream, pair_words, pair_words_lanes, unit_variance};
-use crate::state::{Chunk, PIECE, ParticleKind, Particles, SharedSlice, chunk_len};
+use crate::state::{Chunk, PIECE, ParticleKind, Particles, SharedSlice, chunk_len, claim_for_writing};
 use crate::substrate::{ExchangeParams, exchange_pair};
 
 /// Word of the pair's Philox block used for the random force of Eq. (18).
@@ -694,10 +694,22 @@ pub fn pair_pass<R: Send + Default>(
     let result = crate::team::map_reduce(
         chunks,
         |(k, ((((c, rate), vx), vy), (total, forces)))| {
+            let own = sums.get(k).copied().flatten();
+            if !settings.store_forces {
+                // A step whose next step begins in `finish` writes the positions and predicted
+                // velocities there, and the other threads' windows have just read some of them.
+                let chunk = c.offset..c.offset + c.len();
+                let others = sums.iter().enumerate().filter(|&(j, _)| j != k).filter_map(|(_, w)| *w);
+                for shared in others.map(|w| w.within(&chunk)).filter(|r| !r.is_empty()) {
+                    let local = shared.start - c.offset..shared.end - c.offset;
+                    for values in [&*c.x, &*c.y, &*vx, &*vy] {
+                        claim_for_writing(&values[local.clone()]);
+                    }
+                }
+            }
             // Piece by piece, so that the sums, the forces and what `finish` reads stay in cache.
             let pieces =
                 c.pieces(PIECE).zip(rate.chunks_mut(PIECE)).zip(vx.chunks_mut(PIECE)).zip(vy.chunks_mut(PIECE));
-            let own = sums.get(k).copied().flatten();
             let (buffer_x, buffer_y) = forces.split_at_mut(PIECE);
             let mut result = R::default();
             for (((c, rate), vx), vy) in pieces {

@@ -529,11 +529,11 @@ impl PairList {
         crate::team::map_reduce(
             chunks,
             |(((x, y), x_ref), y_ref)| {
-                (0..x.len()).any(|k| {
-                    let (dx, dy) = (domain.image_x(x[k] - x_ref[k]), domain.image_y(y[k] - y_ref[k]));
-                    let (ux, uy) = (dx - centre.0, dy - centre.1);
-                    ux * ux + uy * uy >= limit2
-                })
+                // Block by block, so that the test stops soon after the first displacement that
+                // reaches the limit.
+                let blocks = x.chunks(STALE_BLOCK).zip(y.chunks(STALE_BLOCK));
+                let mut blocks = blocks.zip(x_ref.chunks(STALE_BLOCK)).zip(y_ref.chunks(STALE_BLOCK));
+                blocks.any(|(((x, y), x_ref), y_ref)| largest_offset2(x, y, x_ref, y_ref, centre, domain) >= limit2)
             },
             || false,
             |a, b| a | b,
@@ -565,6 +565,34 @@ fn displacement_box(x: &[f64], y: &[f64], x_ref: &[f64], y_ref: &[f64], domain: 
         d.hi = (d.hi.0.max(dx), d.hi.1.max(dy));
     }
     d
+}
+
+/// Particles per block of the test of each displacement in [`PairList::stale_after`].
+const STALE_BLOCK: usize = 256;
+
+/// The largest squared distance [r_c^2] of a displacement (minimum image) from (`x_ref`,
+/// `y_ref`) to (`x`, `y`) from `centre`, compiled for the widest vectors the CPU offers (a
+/// maximum is exact, so every version gives the same value; NaN is passed over, as by a test of
+/// each distance).
+#[multiversion(targets("x86_64+avx2"))]
+fn largest_offset2(x: &[f64], y: &[f64], x_ref: &[f64], y_ref: &[f64], centre: (f64, f64), domain: &Domain) -> f64 {
+    let n = x.len();
+    let (y, x_ref, y_ref) = (&y[..n], &x_ref[..n], &y_ref[..n]);
+    let offset2 = |k: usize| {
+        let (dx, dy) = (domain.image_x(x[k] - x_ref[k]), domain.image_y(y[k] - y_ref[k]));
+        let (ux, uy) = (dx - centre.0, dy - centre.1);
+        ux * ux + uy * uy
+    };
+    // Maxima in lanes, so that the loop vectorises; the order of the maxima does not matter.
+    const LANES: usize = 8;
+    let mut lanes = [f64::NEG_INFINITY; LANES];
+    let whole = n - n % LANES;
+    for first in (0..whole).step_by(LANES) {
+        for (l, lane) in lanes.iter_mut().enumerate() {
+            *lane = lane.max(offset2(first + l));
+        }
+    }
+    (whole..n).map(offset2).chain(lanes).fold(f64::NEG_INFINITY, f64::max)
 }
 
 impl Drift {
@@ -735,5 +763,41 @@ mod tests {
         let mut cells = CellList::new(&d);
         cells.build(&x, &y);
         assert_eq!(within_cutoff(&list, &x, &y, &id, &d), cell_list_pairs(&cells, &x, &y, &id, &d));
+    }
+
+    /// Four displacements of d along +x, -x, +y and -y (in different blocks of the test of each
+    /// displacement, the last in the short last block) span a box whose half diagonal, d sqrt 2,
+    /// passes skin / 2 for d > 0.36 skin: then each displacement is tested against skin / 2 from
+    /// the box's centre (here 0). The list stays valid for d = 0.4 skin, and is stale as soon as
+    /// one of them goes to a corner of the same box instead (0.57 skin from the centre), wherever
+    /// it is.
+    #[test]
+    fn a_wide_box_of_displacements_is_stale_when_one_reaches_half_the_skin() {
+        let d = Domain { lx: 40.0, y0: 0.0, ly: 40.0, periodic_y: true };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let n = 3 * STALE_BLOCK + 100;
+        let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
+        let y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.ly).collect();
+        let id: Vec<u32> = (0..n as u32).collect();
+        let mut list = PairList::new(&d, 0.3);
+        assert!(list.update(&x, &y, &id, &vec![ParticleKind::Fluid; n], &d));
+        let moved =
+            [(3, (1.0, 0.0)), (STALE_BLOCK + 7, (-1.0, 0.0)), (2 * STALE_BLOCK, (0.0, 1.0)), (n - 1, (0.0, -1.0))];
+        let displaced = |far: Option<usize>| {
+            let (mut x, mut y) = (x.clone(), y.clone());
+            let step = 0.4 * list.skin();
+            for &(k, (ux, uy)) in &moved {
+                // The corner: a quarter turn of the displacement added to it.
+                let (ux, uy) = if far == Some(k) { (ux - uy, uy + ux) } else { (ux, uy) };
+                (x[k], y[k]) = (x[k] + step * ux, y[k] + step * uy);
+            }
+            (x, y)
+        };
+        let (x0, y0) = displaced(None);
+        assert!(!list.stale(&x0, &y0, &d));
+        for &(k, _) in &moved {
+            let (xk, yk) = displaced(Some(k));
+            assert!(list.stale(&xk, &yk, &d), "displacement of slot {k}");
+        }
     }
 }

@@ -12,7 +12,9 @@ use crate::integrate;
 use crate::interactions::{PassSettings, Workspace, brute_force_forces, pair_pass};
 use crate::neighbours::{Drift, PairList, listed_pairs_within_cutoff};
 use crate::rng::{Stream, setup_rng};
-use crate::state::{Chunk, PIECE, ParticleKind, Particles, PermuteScratch, apply_permutation, chunk_len};
+use crate::state::{
+    Chunk, PIECE, ParticleKind, Particles, PermuteScratch, apply_permutation, chunk_len, claim_for_writing,
+};
 use crate::substrate::{ExchangeParams, monod_uptake};
 use crate::team;
 use crate::walls::{Inlet, Walls, apply_boundaries};
@@ -469,10 +471,19 @@ impl Simulation {
         let (walls, inlet) = (self.walls.as_ref(), self.inlet.as_ref());
         let mover = Mover::new(&self.pairs, &self.domain, walls, inlet, self.mobility, &self.config.dpd);
         let len = chunk_len(self.particles.len());
+        let split = len < self.particles.len();
         let chunks = self.particles.chunks(len).zip(self.pred_vx.chunks_mut(len)).zip(self.pred_vy.chunks_mut(len));
         team::map_reduce(
             chunks,
             |((c, px), py)| {
+                if split {
+                    // Other threads may have read this chunk since its thread last wrote it (the
+                    // run driver's field sample, the windows of the last pass): its lines are
+                    // claimed at once rather than store by store.
+                    for values in [&*c.x, &*c.y, &*c.vx, &*c.vy, &*px, &*py] {
+                        claim_for_writing(values);
+                    }
+                }
                 let pieces = c.pieces(PIECE).zip(px.chunks_mut(PIECE)).zip(py.chunks_mut(PIECE));
                 pieces.fold(Moved::default(), |m, ((mut c, px), py)| m.and(mover.move_piece(&mut c, (px, py))))
             },
