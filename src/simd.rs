@@ -9,6 +9,17 @@ pub fn avx512_available() -> bool {
     *AVAILABLE.get_or_init(|| std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl"))
 }
 
+/// Whether the CPU has PREFETCHW (CPUID leaf 0x8000_0001, ECX bit 8; checked once).
+#[cfg(target_arch = "x86_64")]
+pub fn prefetchw_available() -> bool {
+    static AVAILABLE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *AVAILABLE.get_or_init(|| {
+        let (top, features) =
+            (std::arch::x86_64::__cpuid(0x8000_0000).eax, std::arch::x86_64::__cpuid(0x8000_0001).ecx);
+        top >= 0x8000_0001 && features & (1 << 8) != 0
+    })
+}
+
 /// Whether the CPU has AVX-512F and AVX-512VL: never off x86-64.
 #[cfg(not(target_arch = "x86_64"))]
 pub fn avx512_available() -> bool {

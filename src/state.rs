@@ -142,21 +142,21 @@ pub fn chunk_len(n: usize) -> usize {
     if threads == 1 || n < SERIAL_BELOW { n.max(1) } else { n.div_ceil(threads) }
 }
 
-/// Asks the core to fetch the cache lines of `values` for writing (x86-64 `PREFETCHW`; nothing
-/// elsewhere), without waiting. Lines that another core has read since this core last wrote them
+/// Asks the core to fetch the cache lines of `values` for writing (x86-64 `PREFETCHW`, where the
+/// CPU has it; nothing elsewhere), without waiting. Lines that another core has read since this core last wrote them
 /// must be taken from that core's cache before a store can complete; a phase that is about to
 /// write many such lines claims them first, so that the transfers overlap one another and the
 /// phase's arithmetic instead of stalling its stores one by one. A hint only: no value changes.
 pub fn claim_for_writing<T>(values: &[T]) {
     #[cfg(target_arch = "x86_64")]
-    {
+    if crate::simd::prefetchw_available() {
         const LINE: usize = 64;
         let start = values.as_ptr() as usize;
         let end = start + std::mem::size_of_val(values);
         let mut line = start & !(LINE - 1);
         while line < end {
-            // SAFETY: a prefetch reads and writes nothing and never faults (the addresses are
-            // those of `values` anyway). CPUs without PREFETCHW execute this encoding as a NOP.
+            // SAFETY: the CPU has the instruction (checked above); a prefetch reads and writes
+            // nothing and never faults (the addresses are those of `values` anyway).
             unsafe { std::arch::asm!("prefetchw [{}]", in(reg) line, options(nostack, readonly, preserves_flags)) };
             line += LINE;
         }
