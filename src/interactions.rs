@@ -699,7 +699,7 @@ pub fn pair_pass<R: Send + Default>(
                 // A step whose next step begins in `finish` writes the positions and predicted
                 // velocities there, and the other threads' windows have just read some of them.
                 let chunk = c.offset..c.offset + c.len();
-                let others = sums.iter().enumerate().filter(|&(j, _)| j != k).filter_map(|(_, w)| *w);
+                let others = sums.iter().enumerate().filter_map(|(j, w)| w.filter(|_| j != k));
                 for shared in others.map(|w| w.within(&chunk)).filter(|r| !r.is_empty()) {
                     let local = shared.start - c.offset..shared.end - c.offset;
                     for values in [&*c.x, &*c.y, &*vx, &*vy] {

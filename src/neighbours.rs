@@ -560,11 +560,18 @@ fn displacement_box(x: &[f64], y: &[f64], x_ref: &[f64], y_ref: &[f64], domain: 
     let (y, x_ref, y_ref) = (&y[..n], &x_ref[..n], &y_ref[..n]);
     let mut d = Drift::EMPTY;
     for k in 0..n {
-        let (dx, dy) = (domain.image_x(x[k] - x_ref[k]), domain.image_y(y[k] - y_ref[k]));
+        let (dx, dy) = displacement(k, (x, y), (x_ref, y_ref), domain);
         d.lo = (d.lo.0.min(dx), d.lo.1.min(dy));
         d.hi = (d.hi.0.max(dx), d.hi.1.max(dy));
     }
     d
+}
+
+/// The displacement (minimum image) of slot `k` from (`x_ref`, `y_ref`) to (`x`, `y`) [r_c]: the
+/// one arithmetic of [`displacement_box`] and [`largest_offset2`].
+#[inline(always)]
+fn displacement(k: usize, (x, y): (&[f64], &[f64]), (x_ref, y_ref): (&[f64], &[f64]), domain: &Domain) -> (f64, f64) {
+    (domain.image_x(x[k] - x_ref[k]), domain.image_y(y[k] - y_ref[k]))
 }
 
 /// Particles per block of the test of each displacement in [`PairList::stale_after`].
@@ -579,7 +586,7 @@ fn largest_offset2(x: &[f64], y: &[f64], x_ref: &[f64], y_ref: &[f64], centre: (
     let n = x.len();
     let (y, x_ref, y_ref) = (&y[..n], &x_ref[..n], &y_ref[..n]);
     let offset2 = |k: usize| {
-        let (dx, dy) = (domain.image_x(x[k] - x_ref[k]), domain.image_y(y[k] - y_ref[k]));
+        let (dx, dy) = displacement(k, (x, y), (x_ref, y_ref), domain);
         let (ux, uy) = (dx - centre.0, dy - centre.1);
         ux * ux + uy * uy
     };

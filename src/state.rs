@@ -143,10 +143,11 @@ pub fn chunk_len(n: usize) -> usize {
 }
 
 /// Asks the core to fetch the cache lines of `values` for writing (x86-64 `PREFETCHW`, where the
-/// CPU has it; nothing elsewhere), without waiting. Lines that another core has read since this core last wrote them
-/// must be taken from that core's cache before a store can complete; a phase that is about to
-/// write many such lines claims them first, so that the transfers overlap one another and the
-/// phase's arithmetic instead of stalling its stores one by one. A hint only: no value changes.
+/// CPU has it; nothing elsewhere), without waiting. Lines that another core has read since this
+/// core last wrote them must be taken from that core's cache before a store can complete; a phase
+/// that is about to write many such lines claims them first, so that the transfers overlap one
+/// another and the phase's arithmetic instead of stalling its stores one by one. A hint only: no
+/// value changes.
 pub fn claim_for_writing<T>(values: &[T]) {
     #[cfg(target_arch = "x86_64")]
     if crate::simd::prefetchw_available() {
