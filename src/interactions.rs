@@ -18,8 +18,9 @@ use crate::fixed::{FIXED_SCALE, to_fixed_lanes};
 use crate::forces::{PairCoefficients, PairTable, dpd_pair};
 use crate::neighbours::{PairList, Segment};
 use crate::rng::{LANES, Stream, pair_words, pair_words_lanes, unit_variance};
-use crate::state::{Chunk, PIECE, ParticleKind, Particles, SharedSlice, chunk_len, claim_for_writing};
+use crate::state::{Chunk, PIECE, ParticleKind, Particles, SharedParticles, SharedSlice, chunk_len, claim_for_writing};
 use crate::substrate::{ExchangeParams, exchange_pair};
+use crate::team::{Handoff, MAX_THREADS, runs_together};
 
 /// Word of the pair's Philox block used for the random force of Eq. (18).
 const WORD_FORCE: usize = 0;
@@ -181,7 +182,14 @@ struct SharedSums<'a> {
     dc: SharedSlice<'a, i64>,
 }
 
-impl SharedSums<'_> {
+impl<'a> SharedSums<'a> {
+    /// The sums of a worker whose pass is done.
+    fn of(sums: &'a mut WorkerSums) -> SharedSums<'a> {
+        let WorkerSums { window, fx, fy, dc, .. } = sums;
+        let (fx, fy, dc) = (SharedSlice::new(fx), SharedSlice::new(fy), SharedSlice::new(dc));
+        SharedSums { window: (window.start, window.end), fx, fy, dc }
+    }
+
     /// The slots of the window within `slots`.
     fn within(&self, slots: &Range<usize>) -> Range<usize> {
         overlap(&(self.window.0..self.window.1), slots)
@@ -352,16 +360,16 @@ fn exchange_lanes(
 #[inline(always)]
 fn gather_pairs(
     batch: &mut Batch,
-    p: &Particles,
-    vel: (&[f64], &[f64]),
+    p: &SharedParticles,
+    vel: Velocities,
     domain: &Domain,
     s: &PassSettings,
     t: &LaneTable,
 ) {
     let m = batch.len;
     let n = p.len();
-    let (id, kind, c_s, x) = (&p.id[..n], &p.kind[..n], &p.c_s[..n], &p.x);
-    let (vx, vy) = (&vel.0[..n], &vel.1[..n]);
+    let (id, kind, c_s, x) = (&p.id[..n], &p.kind[..n], p.c_s, p.x);
+    let (vx, vy) = vel;
     let padded = m.next_multiple_of(LANES);
     let Batch { a, b, dx, dy, lo, hi, dvx, dvy, pair_kinds, force, exchange, strength, bond, c_a, c_b, .. } = batch;
     let pair_kinds = &mut pair_kinds[..m];
@@ -374,12 +382,13 @@ fn gather_pairs(
         let (a, b) = (a[k] as usize, b[k] as usize);
         debug_assert!(a < n && b < n);
         // SAFETY: every slot of the batch comes from a list built for these `n` particles
-        // (`pair_pass` checks the count).
+        // (`pair_pass` checks the count), in the worker's window, which no thread writes during
+        // the pass.
         unsafe {
             lo[k] = *id.get_unchecked(a);
             hi[k] = *id.get_unchecked(b);
-            dvx[k] = *vx.get_unchecked(a) - *vx.get_unchecked(b);
-            dvy[k] = *vy.get_unchecked(a) - *vy.get_unchecked(b);
+            dvx[k] = vx.read(a) - vx.read(b);
+            dvy[k] = vy.read(a) - vy.read(b);
         }
     }
     for k in 0..m {
@@ -397,7 +406,7 @@ fn gather_pairs(
     }
     if s.exchange.is_some() {
         let exchange_of = |q: u8| t.exchange[q as usize];
-        let within = (&x[..n], domain);
+        let within = (x, domain);
         if s.exchange_across_x {
             gather_concentrations::<true>((a, b), pair_kinds, c_s, within, exchange_of, (exchange, c_a, c_b));
         } else {
@@ -422,26 +431,24 @@ fn gather_pairs(
 fn gather_concentrations<const ACROSS_X: bool>(
     (a, b): (&[u32], &[u32]),
     pair_kinds: &[u8],
-    c_s: &[f64],
-    (x, domain): (&[f64], &Domain),
+    c_s: SharedSlice<f64>,
+    (x, domain): (SharedSlice<f64>, &Domain),
     exchange_of: impl Fn(u8) -> bool,
     (exchange, c_a, c_b): (&mut [bool], &mut [f64], &mut [f64]),
 ) {
     let m = a.len();
-    let n = c_s.len();
-    assert!(b.len() == m && pair_kinds.len() == m && x.len() == n);
+    assert!(b.len() == m && pair_kinds.len() == m);
     let (exchange, c_a, c_b) = (&mut exchange[..m], &mut c_a[..m], &mut c_b[..m]);
     let (lx, half_x) = (domain.lx, 0.5 * domain.lx);
     for k in 0..m {
         let (a, b) = (a[k] as usize, b[k] as usize);
-        debug_assert!(a < n && b < n);
-        // SAFETY: the slots come from a list built for these `n` particles (`pair_pass` checks
-        // the count).
-        let (c_sa, c_sb) = unsafe { (*c_s.get_unchecked(a), *c_s.get_unchecked(b)) };
+        // SAFETY: the slots come from a list built for these particles (`pair_pass` checks the
+        // count), in the worker's window, which no thread writes during the pass.
+        let (c_sa, c_sb) = unsafe { (c_s.read(a), c_s.read(b)) };
         let mut exchanges = exchange_of(pair_kinds[k]);
         if !ACROSS_X {
             // SAFETY: as above.
-            let raw_dx = unsafe { *x.get_unchecked(a) - *x.get_unchecked(b) };
+            let raw_dx = unsafe { x.read(a) - x.read(b) };
             // The minimum image, as the filter took it, moved the pair.
             exchanges &= min_image(raw_dx, lx, half_x) == raw_dx;
         }
@@ -533,8 +540,7 @@ fn scatter_sums(sums: &mut WorkerSums, batch: &Batch, substrate: bool) {
 fn gather_within_cutoff<const PERIODIC_Y: bool>(
     batch: &mut Batch,
     entries: [&[u32]; 2],
-    x: &[f64],
-    y: &[f64],
+    (x, y): (SharedSlice<f64>, SharedSlice<f64>),
     domain: &Domain,
 ) -> usize {
     let [first, second] = entries;
@@ -550,15 +556,11 @@ fn gather_within_cutoff<const PERIODIC_Y: bool>(
     let (ly, half_y) = (domain.ly, 0.5 * domain.ly);
     // A local count keeps the loop-carried dependency in a register.
     let mut n = 0;
-    let n_particles = x.len();
-    assert_eq!(y.len(), n_particles);
     for k in 0..len {
         let (a, b) = (first[k] as usize, second[k] as usize);
-        debug_assert!(a < n_particles && b < n_particles);
         // SAFETY: the slots come from a list built for these particles (`pair_pass` checks the
-        // count), and `x`, `y` hold one entry per particle.
-        let (x_a, x_b, y_a, y_b) =
-            unsafe { (*x.get_unchecked(a), *x.get_unchecked(b), *y.get_unchecked(a), *y.get_unchecked(b)) };
+        // count), in the worker's window, which no thread writes during the pass.
+        let (x_a, x_b, y_a, y_b) = unsafe { (x.read(a), x.read(b), y.read(a), y.read(b)) };
         let raw_dx = x_a - x_b;
         let dx = min_image(raw_dx, lx, half_x);
         let raw_dy = y_a - y_b;
@@ -579,11 +581,14 @@ fn gather_within_cutoff<const PERIODIC_Y: bool>(
 struct Job<'a> {
     list: &'a Segment,
     domain: &'a Domain,
-    p: &'a Particles,
+    p: SharedParticles<'a>,
     /// Velocities for the dissipative force (the integrator's predicted ones) [r_c / time].
-    vel: (&'a [f64], &'a [f64]),
+    vel: Velocities<'a>,
     s: &'a PassSettings<'a>,
 }
+
+/// The predicted velocities (x, y) as the threads of the pass share them [r_c / time].
+type Velocities<'a> = (SharedSlice<'a, f64>, SharedSlice<'a, f64>);
 
 /// One worker's share of the pair pass: one segment of the list, block by block; the pairs of a
 /// block within r_c are gathered first, then evaluated `LANES` at a time.
@@ -599,11 +604,11 @@ fn run_worker(worker: &mut Worker, job: Job) {
         let end = (start + BLOCK).min(entries.end);
         let block = list.entries(start..end);
         batch.len = if domain.periodic_y {
-            gather_within_cutoff::<true>(batch, block, &p.x, &p.y, domain)
+            gather_within_cutoff::<true>(batch, block, (p.x, p.y), domain)
         } else {
-            gather_within_cutoff::<false>(batch, block, &p.x, &p.y, domain)
+            gather_within_cutoff::<false>(batch, block, (p.x, p.y), domain)
         };
-        gather_pairs(batch, p, vel, domain, s, &table);
+        gather_pairs(batch, &p, vel, domain, s, &table);
         for first in (0..batch.len).step_by(LANES) {
             evaluate_lanes(batch, first, s, &table);
         }
@@ -638,13 +643,21 @@ fn run_worker_dispatch(worker: &mut Worker, job: Job) {
 /// Runs the pair pass over the pairs of `list` (which must be up to date for the current
 /// positions, see [`PairList::update`]): writes the pair force plus the body force of
 /// `settings` into `p.fx`, `p.fy` [energy / r_c] (or, without [`PassSettings::store_forces`],
-/// into a buffer of each piece that `finish` sees as the piece's forces) (velocities for the dissipative force are `vel`,
-/// the predicted velocities of the integrator [r_c / time]) and, when substrate is exchanged, the
-/// exchange rate into `rate` [1 / time]. One worker per segment of the list, in parallel. Then,
-/// per chunk of particles in parallel and piece by piece, the sums and `finish` on the piece and
-/// its predicted velocities (the integrator's second half in a time step, possibly the first
-/// half of the next; nothing otherwise), whose results are combined with `combine` in slot
-/// order from `R::default()`: exact combinations give results independent of the thread count.
+/// into a buffer of each piece that `finish` sees as the piece's forces) (velocities for the
+/// dissipative force are `vel`, the predicted velocities of the integrator [r_c / time]) and,
+/// when substrate is exchanged, the exchange rate into `rate` [1 / time]. One worker per segment
+/// of the list, in parallel. Then, per chunk of particles in parallel and piece by piece, the
+/// sums and `finish` on the piece and its predicted velocities (the integrator's second half in a
+/// time step, possibly the first half of the next; nothing otherwise), whose results are combined
+/// with `combine` in slot order from `R::default()`: exact combinations give results independent
+/// of the thread count.
+///
+/// When the workers and chunks run together on a team ([`runs_together`]), each thread goes on
+/// from its worker to its chunk in the same phase: first the slots that no other worker's window
+/// holds (no other thread reads them or adds to them), then, once those workers have handed over
+/// their sums ([`Handoff`]), the rest. A thread that finishes its share of the pairs early so
+/// works on instead of waiting for the slowest, and a step has one parallel phase fewer.
+/// Otherwise the workers run in one phase and the chunks in the next.
 #[allow(clippy::too_many_arguments)]
 pub fn pair_pass<R: Send + Default>(
     list: &PairList,
@@ -663,87 +676,120 @@ pub fn pair_pass<R: Send + Default>(
     assert!(vel.0.len() == n && vel.1.len() == n, "one predicted velocity per particle");
     let substrate = settings.exchange.is_some();
     let segments = list.segments();
-    work.workers.resize_with(segments.len(), Worker::default);
-    {
-        let (p, vel): (&Particles, _) = (p, (&*vel.0, &*vel.1));
-        let run = |(worker, list): (&mut Worker, &Segment)| {
-            run_worker_dispatch(worker, Job { list, domain, p, vel, s: settings })
-        };
-        crate::team::for_each(work.workers.iter_mut().zip(segments.iter()), run);
-    }
-    // The per-thread sums added slot by slot, in parallel chunks, plus the body force; then
-    // `finish` on each piece while its forces are in this core's cache. Chunk k sets the sums
-    // of worker k (the same thread's, in the same cache) back to 0 as it reads them, so that
-    // the next pass need not clear them again.
+    let Workspace { workers, total, forces } = work;
+    workers.resize_with(segments.len(), Worker::default);
+    assert!(workers.len() <= MAX_THREADS, "at most one worker per thread of a team");
     let len = chunk_len(n);
-    let body_force = settings.body_force;
-    work.total.resize(n.div_ceil(len) * PIECE, 0);
-    let workers = work.workers.len();
-    assert!(workers <= crate::team::MAX_THREADS, "at most one worker per thread of a team");
-    let mut shared = [None; crate::team::MAX_THREADS];
-    for (view, w) in shared.iter_mut().zip(work.workers.iter_mut()) {
-        let WorkerSums { window, fx, fy, dc, .. } = &mut w.sums;
-        let (fx, fy, dc) = (SharedSlice::new(fx), SharedSlice::new(fy), SharedSlice::new(dc));
-        *view = Some(SharedSums { window: (window.start, window.end), fx, fy, dc });
-    }
-    let sums = &shared[..workers];
-    let (vx, vy) = vel;
-    let chunks = p.chunks(len).zip(rate.chunks_mut(len)).zip(vx.chunks_mut(len)).zip(vy.chunks_mut(len));
-    work.forces.resize(n.div_ceil(len) * 2 * PIECE, 0.0);
-    let chunks = chunks.zip(work.total.chunks_mut(PIECE).zip(work.forces.chunks_mut(2 * PIECE))).enumerate();
-    let result = crate::team::map_reduce(
-        chunks,
-        |(k, ((((c, rate), vx), vy), (total, forces)))| {
-            let own = sums.get(k).copied().flatten();
-            if !settings.store_forces {
-                // A step whose next step begins in `finish` writes the positions and predicted
-                // velocities there, and the other threads' windows have just read some of them.
-                let chunk = c.offset..c.offset + c.len();
-                let others = sums.iter().enumerate().filter_map(|(j, w)| w.filter(|_| j != k));
-                for shared in others.map(|w| w.within(&chunk)).filter(|r| !r.is_empty()) {
-                    let local = shared.start - c.offset..shared.end - c.offset;
-                    for values in [&*c.x, &*c.y, &*vx, &*vy] {
-                        claim_for_writing(&values[local.clone()]);
-                    }
-                }
-            }
-            // Piece by piece, so that the sums, the forces and what `finish` reads stay in cache.
-            let pieces =
-                c.pieces(PIECE).zip(rate.chunks_mut(PIECE)).zip(vx.chunks_mut(PIECE)).zip(vy.chunks_mut(PIECE));
-            let (buffer_x, buffer_y) = forces.split_at_mut(PIECE);
+    let chunks = n.div_ceil(len);
+    total.resize(chunks * PIECE, 0);
+    forces.resize(chunks * 2 * PIECE, 0.0);
+    let p = SharedParticles::new(p);
+    let vel = (SharedSlice::new(vel.0), SharedSlice::new(vel.1));
+    let rate = SharedSlice::new(rate);
+    // Worker k hands its sums over to the chunks once its pass is done.
+    let handoffs: [Handoff<SharedSums>; MAX_THREADS] = std::array::from_fn(|_| Handoff::default());
+    let handoffs = &handoffs[..workers.len()];
+    let pass = |k: usize, worker| {
+        // Not `worker: &mut Worker` above, which would make the closure accept references of any
+        // lifetime, too short to hand over.
+        let worker: &mut Worker = worker;
+        let promise = handoffs[k].promise();
+        run_worker_dispatch(worker, Job { list: &segments[k], domain, p, vel, s: settings });
+        promise.keep(SharedSums::of(&mut worker.sums));
+    };
+    // The sums of chunk k's slots added up, plus the body force, then `finish` on each piece
+    // while its forces are in this core's cache. The chunk sets the sums of worker k (the same
+    // thread's, in the same cache) back to 0 as it reads them, so that the next pass need not
+    // clear them again.
+    let add_up = |k: usize, (total, forces): (&mut [i64], &mut [f64])| -> R {
+        let chunk = k * len..((k + 1) * len).min(n);
+        let others: Vec<usize> =
+            (0..handoffs.len()).filter(|&j| j != k && !overlap(&segments[j].window(), &chunk).is_empty()).collect();
+        // The slots of the chunk in other workers' windows: one range, which may hold some
+        // slots that no window holds.
+        let shared = others
+            .iter()
+            .map(|&j| overlap(&segments[j].window(), &chunk))
+            .reduce(|a, b| a.start.min(b.start)..a.end.max(b.end))
+            .unwrap_or(chunk.end..chunk.end);
+        let mut sums = [None; MAX_THREADS];
+        let own = handoffs.get(k).map(Handoff::wait);
+        if let Some(own) = own {
+            sums[k] = Some(own);
+        }
+        let mut part = |slots: Range<usize>, sums: &[Option<SharedSums>]| {
             let mut result = R::default();
-            for (((c, rate), vx), vy) in pieces {
-                let mut c = if settings.store_forces {
-                    c
-                } else {
-                    let m = c.len();
-                    Chunk { fx: &mut buffer_x[..m], fy: &mut buffer_y[..m], ..c }
+            for start in slots.clone().step_by(PIECE) {
+                let piece = start..(start + PIECE).min(slots.end);
+                let total = &mut total[..piece.len()];
+                // SAFETY: the slots of this chunk are updated by this thread alone, and those of
+                // other workers' windows only once those workers are done (below).
+                let (mut c, rate, vx, vy) = unsafe {
+                    (
+                        p.chunk(piece.clone()),
+                        rate.slots_mut(piece.clone()),
+                        vel.0.slots_mut(piece.clone()),
+                        vel.1.slots_mut(piece.clone()),
+                    )
                 };
-                let slots = c.offset..c.offset + c.len();
-                let total = &mut total[..c.len()];
-                total_of(total, &slots, sums, own, |w| w.fx);
-                for ((f, t), kind) in c.fx.iter_mut().zip(&*total).zip(c.kind) {
-                    *f = *t as f64 / FIXED_SCALE + body_force[*kind as usize];
+                if !settings.store_forces {
+                    let (buffer_x, buffer_y) = forces.split_at_mut(PIECE);
+                    (c.fx, c.fy) = (&mut buffer_x[..piece.len()], &mut buffer_y[..piece.len()]);
                 }
-                total_of(total, &slots, sums, own, |w| w.fy);
+                total_of(total, &piece, sums, own, |w| w.fx);
+                for ((f, t), kind) in c.fx.iter_mut().zip(&*total).zip(c.kind) {
+                    *f = *t as f64 / FIXED_SCALE + settings.body_force[*kind as usize];
+                }
+                total_of(total, &piece, sums, own, |w| w.fy);
                 for (f, t) in c.fy.iter_mut().zip(&*total) {
                     *f = *t as f64 / FIXED_SCALE;
                 }
                 if substrate {
-                    total_of(total, &slots, sums, own, |w| w.dc);
-                    for q in 0..rate.len() {
-                        rate[q] = total[q] as f64 / FIXED_SCALE;
+                    total_of(total, &piece, sums, own, |w| w.dc);
+                    for (r, t) in rate.iter_mut().zip(&*total) {
+                        *r = *t as f64 / FIXED_SCALE;
                     }
                 }
                 result = combine(result, finish(&mut c, (vx, vy)));
             }
             result
-        },
-        R::default,
-        &combine,
-    );
+        };
+        // Only worker k adds to the slots outside `shared`.
+        let before = part(chunk.start..shared.start, &sums);
+        let after = part(shared.end..chunk.end, &sums);
+        for &j in &others {
+            sums[j] = Some(handoffs[j].wait());
+        }
+        if !settings.store_forces && !shared.is_empty() {
+            // A step whose next step begins in `finish` writes the positions and predicted
+            // velocities there, and the other workers have just read some of them.
+            // SAFETY: those workers are done, and no other thread reads these slots now.
+            for values in unsafe { [p.x, p.y, vel.0, vel.1].map(|v| v.slots(shared.clone())) } {
+                claim_for_writing(values);
+            }
+        }
+        let within = part(shared, &sums);
+        combine(combine(before, within), after)
+    };
+    let items = handoffs.len().max(chunks);
+    let buffers = total.chunks_mut(PIECE).zip(forces.chunks_mut(2 * PIECE));
+    let result = if runs_together(items) {
+        let workers = workers.iter_mut().map(Some).chain(std::iter::repeat_with(|| None));
+        let buffers = buffers.map(Some).chain(std::iter::repeat_with(|| None));
+        let items = (0..items).zip(workers).zip(buffers);
+        let both = |((k, worker), buffers): ((usize, Option<_>), Option<_>)| {
+            if let Some(worker) = worker {
+                pass(k, worker);
+            }
+            buffers.map_or_else(R::default, |b| add_up(k, b))
+        };
+        crate::team::map_reduce(items, both, R::default, &combine)
+    } else {
+        crate::team::for_each(workers.iter_mut().enumerate(), |(k, worker)| pass(k, worker));
+        crate::team::map_reduce(buffers.enumerate(), |(k, b)| add_up(k, b), R::default, &combine)
+    };
     // What the chunks set back to 0: worker k's sums within chunk k.
-    for (k, w) in work.workers.iter_mut().enumerate() {
+    for (k, w) in workers.iter_mut().enumerate() {
         w.sums.cleared((k * len).min(n)..((k + 1) * len).min(n), substrate);
     }
     result

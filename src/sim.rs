@@ -930,6 +930,30 @@ mod tests {
         assert_eq!(together.budget, single.budget);
     }
 
+    /// Steps on a team of two threads, where each thread goes on from its share of the pairs to
+    /// its chunk in the same phase (fused steps in poiseuille, steps with substrate in fig2), give
+    /// the state of single steps on one thread bit for bit, across rebuilds and re-sorts.
+    #[test]
+    fn steps_on_a_team_of_two_are_single_steps_on_one_thread() {
+        for name in ["poiseuille", "fig2"] {
+            let mut config = preset(name).expect("preset");
+            (config.geometry.length, config.geometry.wall_relaxation) = (30.0, 0.1);
+            config.run.resort_interval = 7;
+            let mut single = Simulation::new(&config).expect("simulation");
+            let mut team = single.clone();
+            let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
+            one.install(|| (0..40).for_each(|_| single.advance()));
+            crate::team::with_team(2, || {
+                assert!(crate::team::runs_together(2) && chunk_len(team.particles.len()) < team.particles.len());
+                team.advance_by(25);
+                team.advance_by(15);
+            });
+            assert!(single.pair_list().generation() > 3, "the list was rebuilt");
+            assert_eq!((team.step, &team.particles), (single.step, &single.particles), "{name}");
+            assert_eq!(team.budget, single.budget, "{name}");
+        }
+    }
+
     /// The pass's per-thread sums are set back to 0 as they are added up and kept from pass to
     /// pass: after steps on one and on two threads (windows that change at rebuilds and
     /// re-sorts), the forces and exchange rates with the kept buffers are those of fresh ones,

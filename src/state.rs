@@ -310,6 +310,17 @@ impl<'a, T: Copy> SharedSlice<'a, T> {
         unsafe { *self.ptr.add(k) = value };
     }
 
+    /// The value of slot `k`.
+    ///
+    /// # Safety
+    /// `k` is inside the slice, and no other thread writes slot `k` meanwhile.
+    #[inline(always)]
+    pub unsafe fn read(&self, k: usize) -> T {
+        debug_assert!(k < self.len);
+        // SAFETY: in bounds, and not written meanwhile (the caller's promise).
+        unsafe { *self.ptr.add(k) }
+    }
+
     /// Slots `range` as a slice to read.
     ///
     /// # Safety
@@ -330,6 +341,79 @@ impl<'a, T: Copy> SharedSlice<'a, T> {
         assert!(range.start <= range.end && range.end <= self.len, "slots {range:?} of {}", self.len);
         // SAFETY: in bounds (asserted), and accessed by this thread only (the caller's promise).
         unsafe { std::slice::from_raw_parts_mut(self.ptr.add(range.start), range.len()) }
+    }
+}
+
+/// Every array of [`Particles`] shared by the threads of one phase, each array as a
+/// [`SharedSlice`] (ids and kinds, which no phase writes, as plain slices): in the pair pass one
+/// thread reads positions and velocities over its window of slots while another updates the
+/// slots of its chunk outside that window.
+#[derive(Clone, Copy)]
+pub struct SharedParticles<'a> {
+    /// See [`Particles`] for each array and its units.
+    pub id: &'a [u32],
+    pub kind: &'a [ParticleKind],
+    pub x: SharedSlice<'a, f64>,
+    pub y: SharedSlice<'a, f64>,
+    pub vx: SharedSlice<'a, f64>,
+    pub vy: SharedSlice<'a, f64>,
+    pub fx: SharedSlice<'a, f64>,
+    pub fy: SharedSlice<'a, f64>,
+    pub c_s: SharedSlice<'a, f64>,
+    pub c_b: SharedSlice<'a, f64>,
+}
+
+impl<'a> SharedParticles<'a> {
+    /// The particles `p`, borrowed for the phase.
+    pub fn new(p: &'a mut Particles) -> SharedParticles<'a> {
+        let Particles { id, kind, x, y, vx, vy, fx, fy, c_s, c_b } = p;
+        SharedParticles {
+            id,
+            kind,
+            x: SharedSlice::new(x),
+            y: SharedSlice::new(y),
+            vx: SharedSlice::new(vx),
+            vy: SharedSlice::new(vy),
+            fx: SharedSlice::new(fx),
+            fy: SharedSlice::new(fy),
+            c_s: SharedSlice::new(c_s),
+            c_b: SharedSlice::new(c_b),
+        }
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+
+    /// Whether there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+
+    /// The particles of slots `range` as a chunk of their own.
+    ///
+    /// # Safety
+    /// No other thread reads or writes these slots of any array but `id` and `kind` while the
+    /// chunk lives.
+    pub unsafe fn chunk(&self, range: Range<usize>) -> Chunk<'a> {
+        let r = range;
+        // SAFETY: accessed by this thread only (the caller's promise); `slots_mut` checks bounds.
+        unsafe {
+            Chunk {
+                offset: r.start,
+                id: &self.id[r.clone()],
+                kind: &self.kind[r.clone()],
+                x: self.x.slots_mut(r.clone()),
+                y: self.y.slots_mut(r.clone()),
+                vx: self.vx.slots_mut(r.clone()),
+                vy: self.vy.slots_mut(r.clone()),
+                fx: self.fx.slots_mut(r.clone()),
+                fy: self.fy.slots_mut(r.clone()),
+                c_s: self.c_s.slots_mut(r.clone()),
+                c_b: self.c_b.slots_mut(r),
+            }
+        }
     }
 }
 

@@ -17,7 +17,7 @@
 use std::cell::{RefCell, UnsafeCell};
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, AtomicUsize, Ordering};
 use std::thread::{JoinHandle, Thread};
 use std::time::{Duration, Instant};
 
@@ -228,6 +228,91 @@ fn current() -> Option<Arc<Team>> {
 /// thread count.
 pub fn threads() -> usize {
     current().map_or_else(rayon::current_num_threads, |t| t.size()).clamp(1, MAX_THREADS)
+}
+
+/// Whether a phase of `count` items ([`for_each`], [`map_reduce`]) runs them all at the same
+/// time, item k on member k of the installed team, so that an item may wait for what another
+/// hands over ([`Handoff`]): not on rayon, whose items may run one after another on one thread,
+/// nor in a phase started from inside a phase. A single item always does.
+pub fn runs_together(count: usize) -> bool {
+    count <= 1 || current().is_some_and(|team| count <= team.size() && !team.busy.load(Ordering::Acquire))
+}
+
+/// A value that one item of a parallel phase hands over to the others, which wait for it: within
+/// a phase whose items run together ([`runs_together`]), or in a later phase.
+pub struct Handoff<T> {
+    /// [`OPEN`], [`PROMISED`], [`HANDED`] or [`ABANDONED`]; `value` is written before `HANDED`
+    /// is stored (release) and read after it is loaded (acquire).
+    state: AtomicU8,
+    value: UnsafeCell<Option<T>>,
+}
+
+/// States of a [`Handoff`]: nothing yet, promised by an item, handed over, and abandoned (the
+/// item that promised it panicked).
+const OPEN: u8 = 0;
+const PROMISED: u8 = 1;
+const HANDED: u8 = 2;
+const ABANDONED: u8 = 3;
+
+// SAFETY: `value` is written once, by the holder of the only `Promise`, before `HANDED` is
+// stored with release ordering, and read only after `HANDED` is loaded with acquire ordering.
+unsafe impl<T: Send + Sync> Sync for Handoff<T> {}
+
+impl<T> Default for Handoff<T> {
+    fn default() -> Self {
+        Handoff { state: AtomicU8::new(OPEN), value: UnsafeCell::new(None) }
+    }
+}
+
+impl<T: Copy> Handoff<T> {
+    /// The promise to hand the value over, which one item takes before it computes the value.
+    /// Panics if the value was promised before.
+    pub fn promise(&self) -> Promise<'_, T> {
+        let taken = self.state.compare_exchange(OPEN, PROMISED, Ordering::Acquire, Ordering::Relaxed);
+        assert!(taken.is_ok(), "a value handed over once only");
+        Promise { handoff: self, kept: false }
+    }
+
+    /// The value, once handed over: spins for it (yielding the core after [`SPIN`]). Panics
+    /// when the item that promised it panicked.
+    pub fn wait(&self) -> T {
+        let waiting = Instant::now();
+        loop {
+            match self.state.load(Ordering::Acquire) {
+                // SAFETY: handed over, so written before and never written again.
+                HANDED => return unsafe { *self.value.get() }.expect("the value is set before it is handed over"),
+                ABANDONED => panic!("the item that was to hand over a value panicked"),
+                _ if waiting.elapsed() < SPIN => std::hint::spin_loop(),
+                _ => std::thread::yield_now(),
+            }
+        }
+    }
+}
+
+/// The promise of a [`Handoff`]'s value: [`Promise::keep`] hands it over; dropped unkept (the
+/// item panicked) it makes the waiters panic rather than wait for ever.
+pub struct Promise<'a, T> {
+    handoff: &'a Handoff<T>,
+    kept: bool,
+}
+
+impl<T> Promise<'_, T> {
+    /// Hands `value` over to the waiters.
+    pub fn keep(mut self, value: T) {
+        // SAFETY: the only promise, so no other thread writes `value`, and none reads it before
+        // `HANDED` is stored below.
+        unsafe { *self.handoff.value.get() = Some(value) };
+        self.handoff.state.store(HANDED, Ordering::Release);
+        self.kept = true;
+    }
+}
+
+impl<T> Drop for Promise<'_, T> {
+    fn drop(&mut self) {
+        if !self.kept {
+            self.handoff.state.store(ABANDONED, Ordering::Release);
+        }
+    }
 }
 
 /// Calls `f` on every item (at most [`MAX_THREADS`]) in parallel, item k on member k of the

@@ -257,6 +257,26 @@ fn determinism(size: &toml::Table) -> Result<Vec<Measurement>, String> {
     wide_skin.run.neighbour_skin = 1.0;
     let skin_differ =
         differ(&reference, &trajectory(&no_skin, 1, false)?) + differ(&reference, &trajectory(&wide_skin, 2, false)?);
+    // A run's team of two threads (each thread goes on from its share of the pairs to its chunk
+    // in the same phase; steps are fused where nothing happens between them, in poiseuille), in
+    // a channel long enough for one chunk per thread, against single steps on one thread.
+    let mut team_differ = 0.0;
+    for name in ["fig2", "poiseuille"] {
+        let mut long = preset(name).expect("preset exists");
+        long.geometry.length = param(size, "team_length")?;
+        (long.run.equilibration, long.run.duration) = (c.run.equilibration, c.run.duration);
+        long.output.panel_times.clear();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().map_err(|e| e.to_string())?;
+        let team = pool.install(|| -> Result<Vec<u64>, String> {
+            let mut sim = new_sim(&long)?;
+            if crate::state::chunk_len(sim.particles.len()) == sim.particles.len() {
+                return Err(format!("team_length {} gives one chunk: at least 2,048 particles", long.geometry.length));
+            }
+            crate::team::with_team(2, || sim.advance_by(steps));
+            Ok(fingerprint(&sim))
+        })?;
+        team_differ += differ(&trajectory(&long, 1, false)?, &team);
+    }
     Ok(vec![
         measured("repeat", differ(&reference, &repeat), 0.0),
         measured("threads", differ(&reference, &threads), 0.0),
@@ -264,6 +284,7 @@ fn determinism(size: &toml::Table) -> Result<Vec<Measurement>, String> {
         measured("other_seed", same_positions as f64, 0.0),
         measured("deformable", differ(&soft_reference, &soft_other), 0.0),
         measured("skin", skin_differ, 0.0),
+        measured("team", team_differ, 0.0),
     ])
 }
 
