@@ -10,9 +10,11 @@
 //! cancel exactly (total momentum and substrate are conserved by the
 //! pair terms to the last bit of the fixed-point sum).
 
-use crate::bonds::{Bond, bond_force};
 use std::ops::Range;
 
+use crossbeam_utils::CachePadded;
+
+use crate::bonds::{Bond, bond_force};
 use crate::cells::{Domain, min_image};
 use crate::fixed::{FIXED_SCALE, to_fixed_lanes};
 use crate::forces::{PairCoefficients, PairTable, dpd_pair};
@@ -687,7 +689,8 @@ pub fn pair_pass<R: Send + Default>(
     let vel = (SharedSlice::new(vel.0), SharedSlice::new(vel.1));
     let rate = SharedSlice::new(rate);
     // Worker k hands its sums over to the chunks once its pass is done.
-    let handoffs: [Handoff<SharedSums>; MAX_THREADS] = std::array::from_fn(|_| Handoff::default());
+    // (Each in its own cache line: the worker writes it once, the others poll it.)
+    let handoffs: [CachePadded<Handoff<SharedSums>>; MAX_THREADS] = std::array::from_fn(|_| CachePadded::default());
     let handoffs = &handoffs[..workers.len()];
     let pass = |k: usize, worker| {
         // Not `worker: &mut Worker` above, which would make the closure accept references of any
@@ -703,17 +706,16 @@ pub fn pair_pass<R: Send + Default>(
     // clear them again.
     let add_up = |k: usize, (total, forces): (&mut [i64], &mut [f64])| -> R {
         let chunk = k * len..((k + 1) * len).min(n);
-        let others: Vec<usize> =
-            (0..handoffs.len()).filter(|&j| j != k && !overlap(&segments[j].window(), &chunk).is_empty()).collect();
-        // The slots of the chunk in other workers' windows: one range, which may hold some
-        // slots that no window holds.
-        let shared = others
-            .iter()
-            .map(|&j| overlap(&segments[j].window(), &chunk))
+        // The other workers whose windows reach into the chunk.
+        let others = || (0..handoffs.len()).filter(|&j| j != k && !overlap(&segments[j].window(), &chunk).is_empty());
+        // The slots of the chunk in their windows: one range, which may hold some slots that no
+        // window holds.
+        let shared = others()
+            .map(|j| overlap(&segments[j].window(), &chunk))
             .reduce(|a, b| a.start.min(b.start)..a.end.max(b.end))
             .unwrap_or(chunk.end..chunk.end);
         let mut sums = [None; MAX_THREADS];
-        let own = handoffs.get(k).map(Handoff::wait);
+        let own = handoffs.get(k).map(|h| h.wait());
         if let Some(own) = own {
             sums[k] = Some(own);
         }
@@ -757,7 +759,7 @@ pub fn pair_pass<R: Send + Default>(
         // Only worker k adds to the slots outside `shared`.
         let before = part(chunk.start..shared.start, &sums);
         let after = part(shared.end..chunk.end, &sums);
-        for &j in &others {
+        for j in others() {
             sums[j] = Some(handoffs[j].wait());
         }
         if !settings.store_forces && !shared.is_empty() {
