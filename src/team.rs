@@ -425,6 +425,45 @@ mod tests {
         });
     }
 
+    /// In a phase whose items run together, each item waits for what the other hands over; an
+    /// item that panics before it hands its value over makes the waiter panic instead of wait
+    /// for ever. Without a team, or inside a phase, items need not run together.
+    #[test]
+    fn items_that_run_together_hand_values_over_and_a_panic_does_not_hang() {
+        assert!(!runs_together(2) && runs_together(1));
+        with_team(2, || {
+            assert!(runs_together(2) && !runs_together(3));
+            for round in 0..100u64 {
+                let handoffs: [Handoff<u64>; 2] = Default::default();
+                let seen = map_reduce(
+                    0..2usize,
+                    |k| {
+                        handoffs[k].promise().keep(round + k as u64);
+                        vec![handoffs[1 - k].wait()]
+                    },
+                    Vec::new,
+                    |mut a, b| {
+                        a.extend(b);
+                        a
+                    },
+                );
+                assert_eq!(seen, vec![round + 1, round]);
+            }
+            let nested = map_reduce(0..2, |_| runs_together(2), || true, |a, b| a && b);
+            assert!(!nested, "a phase inside a phase runs its items one after another");
+            let handoffs: [Handoff<u64>; 2] = Default::default();
+            let caught = catch_unwind(AssertUnwindSafe(|| {
+                for_each(0..2usize, |k| {
+                    let promise = handoffs[k].promise();
+                    assert!(k != 1, "item 1 fails before it hands over");
+                    promise.keep(7);
+                    handoffs[1 - k].wait();
+                });
+            }));
+            assert!(caught.is_err());
+        });
+    }
+
     #[test]
     fn without_a_team_the_phases_run_on_rayon() {
         let sum = map_reduce(0..4u32, |k| k, || 0, |a, b| a + b);
