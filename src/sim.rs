@@ -930,15 +930,22 @@ mod tests {
         assert_eq!(together.budget, single.budget);
     }
 
+    /// Preset `name` in a channel 30 long (one chunk per thread on two threads), re-sorted every
+    /// 7 steps.
+    fn long_channel(name: &str) -> Config {
+        let mut config = preset(name).expect("preset");
+        (config.geometry.length, config.geometry.wall_relaxation) = (30.0, 0.1);
+        config.run.resort_interval = 7;
+        config
+    }
+
     /// Steps on a team of two threads, where each thread goes on from its share of the pairs to
     /// its chunk in the same phase (fused steps in poiseuille, steps with substrate in fig2), give
     /// the state of single steps on one thread bit for bit, across rebuilds and re-sorts.
     #[test]
     fn steps_on_a_team_of_two_are_single_steps_on_one_thread() {
         for name in ["poiseuille", "fig2"] {
-            let mut config = preset(name).expect("preset");
-            (config.geometry.length, config.geometry.wall_relaxation) = (30.0, 0.1);
-            config.run.resort_interval = 7;
+            let config = long_channel(name);
             let mut single = Simulation::new(&config).expect("simulation");
             let mut team = single.clone();
             let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
@@ -961,9 +968,7 @@ mod tests {
     #[test]
     fn kept_pass_buffers_give_the_forces_of_fresh_ones() {
         for name in ["poiseuille", "fig2"] {
-            let mut config = preset(name).expect("preset");
-            (config.geometry.length, config.geometry.wall_relaxation) = (30.0, 0.1);
-            config.run.resort_interval = 7;
+            let config = long_channel(name);
             for threads in [1, 2] {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
                 pool.install(|| {

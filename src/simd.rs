@@ -1,6 +1,7 @@
 //! What the explicit SIMD loops share: run-time detection of AVX-512 (and of PREFETCHW, for
-//! `state::claim_for_writing`) and the minimum image in AVX-512 vectors. Every SIMD loop has a scalar twin with the same IEEE arithmetic, used where
-//! the CPU lacks the instructions, and a test that both give the same bits.
+//! `state::claim_for_writing`) and the minimum image in AVX-512 vectors. Every SIMD loop has a
+//! scalar twin with the same IEEE arithmetic, used where the CPU lacks the instructions, and a
+//! test that both give the same bits.
 
 /// Whether the CPU has AVX-512F and AVX-512VL (checked once).
 #[cfg(target_arch = "x86_64")]
