@@ -4,7 +4,8 @@
 Runs the `poiseuille` channel (pure DPD, walls, body force) at sizes from the paper channel
 (50 x 20, 4,400 particles) to 1250 x 198 (1,000,000 particles), with 1 and 2 threads, and prints
 nanoseconds per particle-step (medians of R repetitions), the cost relative to the smallest
-channel, and the speed-up of 2 threads over 1. Standard library only; uses the timing of
+channel, and the speed-up of 2 threads over 1 (of the medians, and of each repetition: the
+thread counts alternate within a repetition). Standard library only; uses the timing of
 compare.py (two runs that differ only in length, so start-up cancels).
 
   python3 benches/lammps/scaling.py [--reps 3] [--threads 1,2] [--sizes 50x20,1250x198]
@@ -55,23 +56,31 @@ def main():
                         "--set", f"geometry.width={width:g}",
                         "--set", f"dpd.body_force={0.02 * (20.0 / width) ** 2:.6g}",
                         "--set", "geometry.wall_relaxation=0.2"]
-            for t in threads:
-                costs = []
-                for rep in range(args.reps):
+            # The thread counts alternate within each repetition, so that the machine's drift
+            # (several per cent within minutes on a shared VM) falls on all of them alike.
+            costs = {t: [] for t in threads}
+            for rep in range(args.reps):
+                for t in threads:
                     secs, n, _ = run_ours(binary, run_args, t, steps, short, args.seed, work)
-                    costs.append(secs / n / particles * 1e9)
+                    costs[t].append(secs / n / particles * 1e9)
                     print(f"rep {rep + 1} {size:>9} {particles:>9} particles {t} thr "
-                          f"{costs[-1]:7.1f} ns/particle-step", flush=True)
-                rows.append((size, particles, t, statistics.median(costs), min(costs), max(costs)))
+                          f"{costs[t][-1]:7.1f} ns/particle-step", flush=True)
+            for t in threads:
+                c = costs[t]
+                # Speed-up of each repetition against the one-thread run of the same repetition.
+                pairs = [a / b for a, b in zip(costs[1], c)] if 1 in costs and t != 1 else []
+                rows.append((size, particles, t, statistics.median(c), min(c), max(c), pairs))
     base = {t: next(r[3] for r in rows if r[2] == t) for t in threads}
     print()
-    print("| channel | particles | threads | ns / particle-step | vs smallest | 2 thr speed-up | spread |")
-    print("|---|---|---|---|---|---|---|")
-    for size, particles, t, cost, lo, hi in rows:
+    print("| channel | particles | threads | ns / particle-step | vs smallest | speed-up | spread | "
+          "speed-up per repetition |")
+    print("|---|---|---|---|---|---|---|---|")
+    for size, particles, t, cost, lo, hi, pairs in rows:
         one = next((r[3] for r in rows if r[0] == size and r[2] == 1), None)
         speedup = f"{one / cost:.2f}" if one and t != 1 else ""
+        each = ", ".join(f"{q:.2f}" for q in pairs)
         print(f"| {size} | {particles:,} | {t} | {cost:.1f} | {cost / base[t]:.2f} | {speedup} | "
-              f"{lo:.1f}-{hi:.1f} |")
+              f"{lo:.1f}-{hi:.1f} | {each} |")
 
 
 if __name__ == "__main__":
