@@ -553,19 +553,41 @@ pub struct Drift {
 
 /// The bounding box of the displacements (minimum image) from (`x_ref`, `y_ref`) to (`x`, `y`)
 /// [r_c], compiled for the widest vectors the CPU offers (min and max are exact, so every
-/// version gives the same box).
+/// version and every grouping gives the same box; NaN is passed over).
 #[multiversion(targets("x86_64+avx2"))]
 fn displacement_box(x: &[f64], y: &[f64], x_ref: &[f64], y_ref: &[f64], domain: &Domain) -> Drift {
     let n = x.len();
     let (y, x_ref, y_ref) = (&y[..n], &x_ref[..n], &y_ref[..n]);
+    // Minima and maxima in lanes, so that the loop vectorises instead of waiting on one running
+    // minimum per particle; as selects (x86's MINPD and MAXPD), which pass over NaN as `f64::min`
+    // does (a displacement that is NaN is never smaller or larger).
+    let (mut lo_x, mut lo_y) = ([f64::INFINITY; BOX_LANES], [f64::INFINITY; BOX_LANES]);
+    let (mut hi_x, mut hi_y) = ([f64::NEG_INFINITY; BOX_LANES], [f64::NEG_INFINITY; BOX_LANES]);
+    let whole = n - n % BOX_LANES;
+    let blocks = x[..whole].as_chunks::<BOX_LANES>().0.iter().zip(y[..whole].as_chunks::<BOX_LANES>().0);
+    let references = x_ref[..whole].as_chunks::<BOX_LANES>().0.iter().zip(y_ref[..whole].as_chunks::<BOX_LANES>().0);
+    for ((x, y), (x_ref, y_ref)) in blocks.zip(references) {
+        for l in 0..BOX_LANES {
+            let (dx, dy) = (domain.image_x(x[l] - x_ref[l]), domain.image_y(y[l] - y_ref[l]));
+            lo_x[l] = if dx < lo_x[l] { dx } else { lo_x[l] };
+            hi_x[l] = if dx > hi_x[l] { dx } else { hi_x[l] };
+            lo_y[l] = if dy < lo_y[l] { dy } else { lo_y[l] };
+            hi_y[l] = if dy > hi_y[l] { dy } else { hi_y[l] };
+        }
+    }
     let mut d = Drift::EMPTY;
-    for k in 0..n {
+    for l in 0..BOX_LANES {
+        d = d.union(Drift { lo: (lo_x[l], lo_y[l]), hi: (hi_x[l], hi_y[l]) });
+    }
+    for k in whole..n {
         let (dx, dy) = displacement(k, (x, y), (x_ref, y_ref), domain);
-        d.lo = (d.lo.0.min(dx), d.lo.1.min(dy));
-        d.hi = (d.hi.0.max(dx), d.hi.1.max(dy));
+        d = d.union(Drift { lo: (dx, dy), hi: (dx, dy) });
     }
     d
 }
+
+/// Lanes of the minima and maxima of [`displacement_box`].
+const BOX_LANES: usize = 4;
 
 /// The displacement (minimum image) of slot `k` from (`x_ref`, `y_ref`) to (`x`, `y`) [r_c]: the
 /// one arithmetic of [`displacement_box`] and [`largest_offset2`].
@@ -778,6 +800,43 @@ mod tests {
     /// the box's centre (here 0). The list stays valid for d = 0.4 skin, and is stale as soon as
     /// one of them goes to a corner of the same box instead (0.57 skin from the centre), wherever
     /// it is.
+    #[test]
+    fn the_box_of_displacements_in_lanes_is_the_box_of_a_plain_fold() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for (d, n) in [
+            (Domain { lx: 12.0, y0: -1.0, ly: 8.0, periodic_y: false }, 4 * 37 + 3),
+            (Domain { lx: 9.0, y0: 0.0, ly: 9.0, periodic_y: true }, 5),
+        ] {
+            let x_ref: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
+            let y_ref: Vec<f64> = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
+            // Moves of up to 0.2, wrapped into the box, and one NaN, which the box passes over.
+            let wrap = |v: f64, l: f64| v.rem_euclid(l);
+            let mut x: Vec<f64> = x_ref.iter().map(|&v| wrap(v + 0.4 * rng.random::<f64>() - 0.2, d.lx)).collect();
+            let y: Vec<f64> = y_ref
+                .iter()
+                .map(|&v| {
+                    if d.periodic_y {
+                        d.y0 + wrap(v - d.y0 + 0.4 * rng.random::<f64>() - 0.2, d.ly)
+                    } else {
+                        v + 0.4 * rng.random::<f64>() - 0.2
+                    }
+                })
+                .collect();
+            x[n / 2] = f64::NAN;
+            let mut plain = Drift::EMPTY;
+            for k in 0..n {
+                let (dx, dy) = displacement(k, (&x, &y), (&x_ref, &y_ref), &d);
+                plain = Drift {
+                    lo: (plain.lo.0.min(dx), plain.lo.1.min(dy)),
+                    hi: (plain.hi.0.max(dx), plain.hi.1.max(dy)),
+                };
+            }
+            // The minimum image undoes the wrap: every displacement is within the moves.
+            assert!(plain.lo.0 >= -0.2 && plain.hi.0 <= 0.2 && plain.lo.0 < plain.hi.0, "{plain:?}");
+            assert_eq!(displacement_box(&x, &y, &x_ref, &y_ref, &d), plain);
+        }
+    }
+
     #[test]
     fn a_wide_box_of_displacements_is_stale_when_one_reaches_half_the_skin() {
         let d = Domain { lx: 40.0, y0: 0.0, ly: 40.0, periodic_y: true };
