@@ -794,12 +794,9 @@ mod tests {
         assert_eq!(within_cutoff(&list, &x, &y, &id, &d), cell_list_pairs(&cells, &x, &y, &id, &d));
     }
 
-    /// Four displacements of d along +x, -x, +y and -y (in different blocks of the test of each
-    /// displacement, the last in the short last block) span a box whose half diagonal, d sqrt 2,
-    /// passes skin / 2 for d > 0.36 skin: then each displacement is tested against skin / 2 from
-    /// the box's centre (here 0). The list stays valid for d = 0.4 skin, and is stale as soon as
-    /// one of them goes to a corner of the same box instead (0.57 skin from the centre), wherever
-    /// it is.
+    /// The lanes of `displacement_box` give the box of a plain fold of `f64::min` and `f64::max`
+    /// over the wrapped displacements, a NaN passed over, for lengths that are and are not a
+    /// multiple of the lanes.
     #[test]
     fn the_box_of_displacements_in_lanes_is_the_box_of_a_plain_fold() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
@@ -837,6 +834,12 @@ mod tests {
         }
     }
 
+    /// Four displacements of d along +x, -x, +y and -y (in different blocks of the test of each
+    /// displacement, the last in the short last block) span a box whose half diagonal, d sqrt 2,
+    /// passes skin / 2 for d > 0.36 skin: then each displacement is tested against skin / 2 from
+    /// the box's centre (here 0). The list stays valid for d = 0.4 skin, and is stale as soon as
+    /// one of them goes to a corner of the same box instead (0.57 skin from the centre), wherever
+    /// it is.
     #[test]
     fn a_wide_box_of_displacements_is_stale_when_one_reaches_half_the_skin() {
         let d = Domain { lx: 40.0, y0: 0.0, ly: 40.0, periodic_y: true };
