@@ -716,9 +716,7 @@ pub fn pair_pass<R: Send + Default>(
             .unwrap_or(chunk.end..chunk.end);
         let mut sums = [None; MAX_THREADS];
         let own = handoffs.get(k).map(|h| h.wait());
-        if let Some(own) = own {
-            sums[k] = Some(own);
-        }
+        sums[k] = own;
         let mut part = |slots: Range<usize>, sums: &[Option<SharedSums>]| {
             let mut result = R::default();
             for start in slots.clone().step_by(PIECE) {

@@ -568,7 +568,7 @@ fn displacement_box(x: &[f64], y: &[f64], x_ref: &[f64], y_ref: &[f64], domain: 
     let references = x_ref[..whole].as_chunks::<BOX_LANES>().0.iter().zip(y_ref[..whole].as_chunks::<BOX_LANES>().0);
     for ((x, y), (x_ref, y_ref)) in blocks.zip(references) {
         for l in 0..BOX_LANES {
-            let (dx, dy) = (domain.image_x(x[l] - x_ref[l]), domain.image_y(y[l] - y_ref[l]));
+            let (dx, dy) = offset((x[l], y[l]), (x_ref[l], y_ref[l]), domain);
             lo_x[l] = if dx < lo_x[l] { dx } else { lo_x[l] };
             hi_x[l] = if dx > hi_x[l] { dx } else { hi_x[l] };
             lo_y[l] = if dy < lo_y[l] { dy } else { lo_y[l] };
@@ -589,11 +589,17 @@ fn displacement_box(x: &[f64], y: &[f64], x_ref: &[f64], y_ref: &[f64], domain: 
 /// Lanes of the minima and maxima of [`displacement_box`].
 const BOX_LANES: usize = 4;
 
-/// The displacement (minimum image) of slot `k` from (`x_ref`, `y_ref`) to (`x`, `y`) [r_c]: the
-/// one arithmetic of [`displacement_box`] and [`largest_offset2`].
+/// The displacement (minimum image) of slot `k` from (`x_ref`, `y_ref`) to (`x`, `y`) [r_c].
 #[inline(always)]
 fn displacement(k: usize, (x, y): (&[f64], &[f64]), (x_ref, y_ref): (&[f64], &[f64]), domain: &Domain) -> (f64, f64) {
-    (domain.image_x(x[k] - x_ref[k]), domain.image_y(y[k] - y_ref[k]))
+    offset((x[k], y[k]), (x_ref[k], y_ref[k]), domain)
+}
+
+/// The displacement (minimum image) from `reference` to `position` [r_c]: the one arithmetic of
+/// [`displacement_box`] and [`largest_offset2`].
+#[inline(always)]
+fn offset(position: (f64, f64), reference: (f64, f64), domain: &Domain) -> (f64, f64) {
+    (domain.image_x(position.0 - reference.0), domain.image_y(position.1 - reference.1))
 }
 
 /// Particles per block of the test of each displacement in [`PairList::stale_after`].

@@ -131,15 +131,10 @@ impl Team {
             }
         }
         let mine = catch_unwind(AssertUnwindSafe(|| task(0)));
-        // Spin for the helpers; yield the core after a while, in case a helper is waiting for
-        // one (more runnable threads than cores).
+        // Spin for the helpers (yielding the core after a while).
         let waiting = Instant::now();
         while shared.pending.load(Ordering::Acquire) != 0 {
-            if waiting.elapsed() < SPIN {
-                std::hint::spin_loop();
-            } else {
-                std::thread::yield_now();
-            }
+            pause(waiting);
         }
         self.busy.store(false, Ordering::Release);
         if let Err(payload) = mine {
@@ -160,6 +155,18 @@ impl Drop for Team {
         for (_, handle) in self.helpers.drain(..) {
             let _ = handle.join();
         }
+    }
+}
+
+/// One round of a wait that began at `since`: a spin-loop hint for [`SPIN`], then the core
+/// yielded, in case the thread waited for is waiting for a core (more runnable threads than
+/// cores).
+#[inline]
+fn pause(since: Instant) {
+    if since.elapsed() < SPIN {
+        std::hint::spin_loop();
+    } else {
+        std::thread::yield_now();
     }
 }
 
@@ -282,8 +289,7 @@ impl<T: Copy> Handoff<T> {
                 // SAFETY: handed over, so written before and never written again.
                 HANDED => return unsafe { *self.value.get() }.expect("the value is set before it is handed over"),
                 ABANDONED => panic!("the item that was to hand over a value panicked"),
-                _ if waiting.elapsed() < SPIN => std::hint::spin_loop(),
-                _ => std::thread::yield_now(),
+                _ => pause(waiting),
             }
         }
     }
