@@ -208,7 +208,23 @@ impl CellList {
     /// Slots of the particles in cell `c`.
     #[inline]
     pub fn cell(&self, c: usize) -> &[u32] {
-        &self.members[self.start[c] as usize..self.start[c + 1] as usize]
+        &self.members[self.cell_range(c)]
+    }
+
+    /// The places of cell `c`'s particles in [`Self::cell_order`].
+    #[inline]
+    pub fn cell_range(&self, c: usize) -> Range<usize> {
+        self.start[c] as usize..self.start[c + 1] as usize
+    }
+
+    /// Number of cells along x (cell c lies in column c % columns, row c / columns).
+    pub fn columns(&self) -> usize {
+        self.nx
+    }
+
+    /// Whether the rows wrap around (a periodic y direction).
+    pub fn periodic_rows(&self) -> bool {
+        self.periodic_y
     }
 
     /// Slots of the particles in the cell at (cx, cy) and the 8 cells around it, wrapping in the

@@ -1,12 +1,13 @@
 //! The Verlet pair list: every pair of particles closer than r_c + skin, found through a cell
-//! list of that width and kept until some particle has moved half the skin from where it was at
-//! the build.
+//! list of that width and kept until two particles near one another may have moved by the skin
+//! relative to each other since the build ([`PairList::stale_after`]).
 //!
-//! Between rebuilds every pair within r_c is in the list: two particles whose displacements each
-//! differ by less than skin / 2 from a common vector were less than r_c + skin apart at the build. The pair pass tests the distance of every
-//! listed pair at the current positions, so it sees exactly the pairs within r_c that a cell list
-//! of width r_c would give, in the same canonical orientation (smaller id first) and with the same
-//! minimum-image arithmetic; and its fixed-point sums do not depend on the order of the pairs.
+//! Between rebuilds every pair within r_c is in the list: a pair left out was at least r_c + skin
+//! apart at the build, and its separation has changed by less than the skin. The pair pass tests
+//! the distance of every listed pair at the current positions, so it sees exactly the pairs
+//! within r_c that a cell list of width r_c would give, in the same canonical orientation
+//! (smaller id first) and with the same minimum-image arithmetic; and its fixed-point sums do
+//! not depend on the order of the pairs.
 //! Results are therefore bit-identical for any skin (skin 0 rebuilds every step), which the
 //! `determinism` validation case checks. The skin only trades the cost of rebuilds against the
 //! cost of testing more candidate pairs.
@@ -329,6 +330,10 @@ pub struct PairList {
     /// Positions at the last build [r_c].
     x_ref: Vec<f64>,
     y_ref: Vec<f64>,
+    /// Scratch of the local test of [`Self::stale_after`]: the box of the displacements in each
+    /// cell, and the union of those boxes over each cell's row window of 5 cells [r_c].
+    cell_drift: Vec<Drift>,
+    row_drift: Vec<Drift>,
     /// Whether the list belongs to the current storage order.
     valid: bool,
     /// Whether `cells` already holds the current positions in the current storage order (after
@@ -361,6 +366,8 @@ impl PairList {
             weights: Vec::new(),
             x_ref: Vec::new(),
             y_ref: Vec::new(),
+            cell_drift: Vec::new(),
+            row_drift: Vec::new(),
             valid: false,
             cells_current: false,
             generation: 0,
@@ -488,7 +495,7 @@ impl PairList {
     }
 
     /// Whether the next `update` at positions (`x`, `y`) will rebuild the list.
-    pub fn stale(&self, x: &[f64], y: &[f64], domain: &Domain) -> bool {
+    pub fn stale(&mut self, x: &[f64], y: &[f64], domain: &Domain) -> bool {
         self.stale_after(self.drift(x, y, 0, domain), x, y, domain)
     }
 
@@ -505,14 +512,21 @@ impl PairList {
 
     /// Whether the list must be rebuilt at positions (`x`, `y`), given `drift`, the bounding box
     /// of all displacements since the build (the union of [`Self::drift`] over chunks that
-    /// cover every slot). A pair's separation changes by d_i - d_j, and
-    /// |d_i - d_j| <= |d_i - u| + |d_j - u| for any common vector u, so the list stays complete while every displacement
-    /// lies within skin / 2 (less a rounding margin) of one u. u is the centre of the bounding
-    /// box: a uniform drift (the mean flow) then costs no rebuilds; only the spread of the
-    /// displacements (thermal motion, shear) does. When half the box's diagonal is below the
-    /// limit no displacement can reach it and the particles are not visited again; otherwise
-    /// each displacement is tested (in parallel chunks). Always true for skin 0.
-    pub fn stale_after(&self, drift: Drift, x: &[f64], y: &[f64], domain: &Domain) -> bool {
+    /// cover every slot). Always true for skin 0.
+    ///
+    /// A pair left out of the list was at least r_c + skin apart at the build, and its
+    /// separation has changed by d_i - d_j since; the list is complete while no such change
+    /// reaches skin. Three tests, each run only when the one before cannot rule a rebuild out:
+    /// 1. |d_i - d_j| <= |d_i - u| + |d_j - u| for any common vector u, so no pair can have come
+    ///    within r_c while every displacement lies within skin / 2 (less a rounding margin) of
+    ///    u, the centre of the box: a uniform drift (the mean flow) costs no rebuilds. When half
+    ///    the box's diagonal is below skin / 2 no displacement can reach it, and the particles
+    ///    are not visited;
+    /// 2. otherwise each displacement is tested against skin / 2 from u (in parallel chunks);
+    /// 3. otherwise the local test ([`Self::moved_apart_locally`]), which compares only the
+    ///    displacements of particles near one another, so that a flow that is uniform over a few
+    ///    cells but not over the box (the shear of a channel) costs no rebuilds either.
+    pub fn stale_after(&mut self, drift: Drift, x: &[f64], y: &[f64], domain: &Domain) -> bool {
         if !self.valid || x.len() != self.x_ref.len() {
             return true;
         }
@@ -526,7 +540,7 @@ impl PairList {
         }
         let len = chunk_len(x.len());
         let chunks = x.chunks(len).zip(y.chunks(len)).zip(self.x_ref.chunks(len)).zip(self.y_ref.chunks(len));
-        crate::team::map_reduce(
+        let beyond_half_skin = crate::team::map_reduce(
             chunks,
             |(((x, y), x_ref), y_ref)| {
                 // Block by block, so that the test stops soon after the first displacement that
@@ -534,6 +548,80 @@ impl PairList {
                 let blocks = x.chunks(STALE_BLOCK).zip(y.chunks(STALE_BLOCK));
                 let mut blocks = blocks.zip(x_ref.chunks(STALE_BLOCK)).zip(y_ref.chunks(STALE_BLOCK));
                 blocks.any(|(((x, y), x_ref), y_ref)| largest_offset2(x, y, x_ref, y_ref, centre, domain) >= limit2)
+            },
+            || false,
+            |a, b| a | b,
+        );
+        beyond_half_skin && self.moved_apart_locally(drift, x, y, domain)
+    }
+
+    /// The local test of [`Self::stale_after`]: whether two particles in cells of the build at
+    /// most two apart (cyclically along a periodic direction) may have moved by skin or more
+    /// relative to each other, or any two particles by r_c + 2 skin or more.
+    ///
+    /// The cells are at least r_c + skin wide, so two particles in cells three or more apart
+    /// along x or y were at least 2 (r_c + skin) apart at the build, and cannot have come within
+    /// r_c while the box of all displacements has a diagonal below r_c + 2 skin. For the nearer
+    /// pairs, each cell's box of displacements is compared with the union of the boxes of the
+    /// 5 x 5 cells around it (itself included): along each axis, the largest difference of a
+    /// displacement in the cell and one in the union bounds that of every such pair. The union
+    /// is taken along the rows first, then along the columns. Exact (minima, maxima and
+    /// comparisons), so the answer does not depend on the thread count; run in parallel blocks
+    /// of rows.
+    fn moved_apart_locally(&mut self, drift: Drift, x: &[f64], y: &[f64], domain: &Domain) -> bool {
+        let (skin, margin) = (self.skin, 1.0 - LIMIT_MARGIN);
+        let far = 1.0 + 2.0 * skin;
+        let spread = (drift.hi.0 - drift.lo.0, drift.hi.1 - drift.lo.1);
+        if spread.0 * spread.0 + spread.1 * spread.1 >= far * far * margin {
+            return true;
+        }
+        let (cells, sorted) = (&self.cells, &self.sorted);
+        let (columns, rows) = (cells.columns(), cells.rows());
+        let count = cells.cell_count();
+        // Whole rows per block, as many blocks as [`chunk_len`] makes of the cells.
+        let block = chunk_len(count).div_ceil(columns) * columns;
+        self.cell_drift.resize(count, Drift::EMPTY);
+        self.row_drift.resize(count, Drift::EMPTY);
+        let order = cells.cell_order();
+        let blocks = self.cell_drift.chunks_mut(block).zip(self.row_drift.chunks_mut(block)).enumerate();
+        crate::team::for_each(blocks, |(b, (own, along_row))| {
+            for (q, own) in own.iter_mut().enumerate() {
+                // The build's positions in cell order are its sorted copy.
+                *own = cells.cell_range(b * block + q).fold(Drift::EMPTY, |box_, place| {
+                    let slot = order[place] as usize;
+                    let d = offset((x[slot], y[slot]), (sorted.x[place], sorted.y[place]), domain);
+                    box_.union(Drift::point(d))
+                });
+            }
+            for (own, along_row) in own.chunks(columns).zip(along_row.chunks_mut(columns)) {
+                for (cx, window) in along_row.iter_mut().enumerate() {
+                    *window = (cx + columns - 2..=cx + columns + 2)
+                        .fold(Drift::EMPTY, |box_, c| box_.union(own[c % columns]));
+                }
+            }
+        });
+        let (own, along_row) = (&self.cell_drift, &self.row_drift);
+        let periodic = cells.periodic_rows();
+        let limit2 = skin * skin * margin;
+        let rows_per_block = block / columns;
+        let row_blocks = (0..rows).step_by(rows_per_block).map(|first| first..(first + rows_per_block).min(rows));
+        crate::team::map_reduce(
+            row_blocks,
+            |rows_here| {
+                rows_here.into_iter().any(|cy| {
+                    // The first cell of each row within two of row cy (offset by 2 rows, so that
+                    // row cy - 2 is never below 0), wrapping where the rows are periodic.
+                    let near = (cy + 2 * rows - 2..=cy + 2 * rows + 2)
+                        .filter(move |&r| periodic || (2 * rows..3 * rows).contains(&r))
+                        .map(move |r| (r % rows) * columns);
+                    (0..columns).any(|cx| {
+                        let cell = own[cy * columns + cx];
+                        !cell.is_empty() && {
+                            let around = near.clone().fold(Drift::EMPTY, |box_, row| box_.union(along_row[row + cx]));
+                            cell.largest_difference2(around) >= limit2
+                        }
+                    })
+                })
             },
             || false,
             |a, b| a | b,
@@ -581,7 +669,7 @@ fn displacement_box(x: &[f64], y: &[f64], x_ref: &[f64], y_ref: &[f64], domain: 
     }
     for k in whole..n {
         let (dx, dy) = displacement(k, (x, y), (x_ref, y_ref), domain);
-        d = d.union(Drift { lo: (dx, dy), hi: (dx, dy) });
+        d = d.union(Drift::point((dx, dy)));
     }
     d
 }
@@ -633,6 +721,24 @@ fn largest_offset2(x: &[f64], y: &[f64], x_ref: &[f64], y_ref: &[f64], centre: (
 impl Drift {
     /// The box of no displacements.
     pub const EMPTY: Drift = Drift { lo: (f64::INFINITY, f64::INFINITY), hi: (f64::NEG_INFINITY, f64::NEG_INFINITY) };
+
+    /// The box of one displacement [r_c].
+    fn point(d: (f64, f64)) -> Drift {
+        Drift { lo: d, hi: d }
+    }
+
+    /// Whether the box holds no displacement.
+    fn is_empty(self) -> bool {
+        self.lo.0 > self.hi.0
+    }
+
+    /// The square of the largest difference, along each axis, of a displacement in this box and
+    /// one in `other` [r_c^2]: a bound on |d_i - d_j|^2 for d_i in one box and d_j in the other.
+    fn largest_difference2(self, other: Drift) -> f64 {
+        let dx = (self.hi.0 - other.lo.0).max(other.hi.0 - self.lo.0);
+        let dy = (self.hi.1 - other.lo.1).max(other.hi.1 - self.lo.1);
+        dx * dx + dy * dy
+    }
 
     /// The box of the displacements of both (exact: minima and maxima).
     pub fn union(self, other: Drift) -> Drift {
@@ -840,14 +946,15 @@ mod tests {
         }
     }
 
-    /// Four displacements of d along +x, -x, +y and -y (in different blocks of the test of each
-    /// displacement, the last in the short last block) span a box whose half diagonal, d sqrt 2,
-    /// passes skin / 2 for d > 0.36 skin: then each displacement is tested against skin / 2 from
-    /// the box's centre (here 0). The list stays valid for d = 0.4 skin, and is stale as soon as
-    /// one of them goes to a corner of the same box instead (0.57 skin from the centre), wherever
-    /// it is.
+    /// Four displacements of 0.4 skin along +x, -x, +y and -y (in different blocks of the test
+    /// of each displacement, the last in the short last block) span a box whose half diagonal,
+    /// 0.57 skin, passes skin / 2: then each displacement is tested against skin / 2 from the
+    /// box's centre (here 0), and the list stays valid. When one of them moves 0.8 skin instead,
+    /// wherever it is, the local test keeps the list (it is 0.8 skin from its neighbours, which
+    /// have not moved) and the list still holds every pair within r_c; at 1.05 skin the list is
+    /// stale.
     #[test]
-    fn a_wide_box_of_displacements_is_stale_when_one_reaches_half_the_skin() {
+    fn a_displacement_is_tested_against_half_the_skin_then_against_its_neighbours() {
         let d = Domain { lx: 40.0, y0: 0.0, ly: 40.0, periodic_y: true };
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let n = 3 * STALE_BLOCK + 100;
@@ -858,21 +965,96 @@ mod tests {
         assert!(list.update(&x, &y, &id, &vec![ParticleKind::Fluid; n], &d));
         let moved =
             [(3, (1.0, 0.0)), (STALE_BLOCK + 7, (-1.0, 0.0)), (2 * STALE_BLOCK, (0.0, 1.0)), (n - 1, (0.0, -1.0))];
-        let displaced = |far: Option<usize>| {
+        let skin = list.skin();
+        let displaced = |far: Option<(usize, f64)>| {
             let (mut x, mut y) = (x.clone(), y.clone());
-            let step = 0.4 * list.skin();
             for &(k, (ux, uy)) in &moved {
-                // The corner: a quarter turn of the displacement added to it.
-                let (ux, uy) = if far == Some(k) { (ux - uy, uy + ux) } else { (ux, uy) };
-                (x[k], y[k]) = (x[k] + step * ux, y[k] + step * uy);
+                let step = match far {
+                    Some((j, length)) if j == k => length * skin,
+                    _ => 0.4 * skin,
+                };
+                x[k] = (x[k] + step * ux).rem_euclid(d.lx);
+                y[k] = (y[k] + step * uy).rem_euclid(d.ly);
             }
             (x, y)
         };
         let (x0, y0) = displaced(None);
         assert!(!list.stale(&x0, &y0, &d));
         for &(k, _) in &moved {
-            let (xk, yk) = displaced(Some(k));
-            assert!(list.stale(&xk, &yk, &d), "displacement of slot {k}");
+            let (xk, yk) = displaced(Some((k, 0.8)));
+            assert!(!list.stale(&xk, &yk, &d), "slot {k} 0.8 skin from its neighbours");
+            assert_eq!(within_cutoff(&list, &xk, &yk, &id, &d), brute_force_pairs(&xk, &yk, &id, &d));
+            let (xk, yk) = displaced(Some((k, 1.05)));
+            assert!(list.stale(&xk, &yk, &d), "slot {k} 1.05 skin from its neighbours");
         }
+    }
+
+    /// Two particles in cells of the build two apart (along x, then along y), 1.35 apart and so
+    /// not listed, each moved 0.19 towards the other: they are now within r_c, and the list is
+    /// stale.
+    #[test]
+    fn a_pair_two_cells_apart_that_closes_in_makes_the_list_stale() {
+        let d = Domain { lx: 20.0, y0: 0.0, ly: 20.0, periodic_y: false };
+        let mut list = PairList::new(&d, 0.3);
+        let width = d.lx / list.cells.columns() as f64;
+        assert!(width >= 1.3 && (d.ly / list.cells.rows() as f64 - width).abs() < 1e-12);
+        let id = [0, 1];
+        for along_x in [true, false] {
+            // Near the far edge of cell 3 and the near edge of cell 5, in the middle of a row.
+            let (a, b, middle) = (4.0 * width - 0.01, 5.0 * width + 0.01, 5.5 * width);
+            let (mut x, mut y) = if along_x { ([a, b], [middle; 2]) } else { ([middle; 2], [a, b]) };
+            assert!(list.update(&x, &y, &id, &[ParticleKind::Fluid; 2], &d));
+            assert!(list.is_empty(), "not within r_c + skin");
+            let closing = if along_x { &mut x } else { &mut y };
+            (closing[0], closing[1]) = (closing[0] + 0.19, closing[1] - 0.19);
+            assert_eq!(brute_force_pairs(&x, &y, &id, &d), vec![(0, 1)]);
+            assert!(list.stale(&x, &y, &d), "closing in along {}", if along_x { "x" } else { "y" });
+        }
+    }
+
+    /// A shear d_x = s y across a bounded box 40 high (2 particles per unit area): for s = 0.03 the displacements spread over
+    /// 1.2 in the box (far more than skin / 2 from any centre) but by less than 3 cell heights x
+    /// s = 0.16 within any 5 x 5 cells, and the list stays valid and complete; for s = 0.044 the
+    /// spread over the box, 1.76, passes r_c + 2 skin and the list is stale, although no pair
+    /// within two cells has moved by the skin. Then, over 60 updates of a shear and random
+    /// jitter, the list holds every pair within r_c after each, and is rebuilt less often than
+    /// a test of each displacement against skin / 2 alone would rebuild it.
+    #[test]
+    fn a_shear_that_is_slow_across_a_few_cells_keeps_the_list() {
+        let d = Domain { lx: 40.0, y0: 0.0, ly: 40.0, periodic_y: false };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let n = (2.0 * d.lx * d.ly) as usize;
+        let mut x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
+        let mut y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.ly).collect();
+        let id: Vec<u32> = (0..n as u32).collect();
+        let kind = vec![ParticleKind::Fluid; n];
+        let mut list = PairList::new(&d, 0.3);
+        assert!(list.update(&x, &y, &id, &kind, &d));
+        let sheared = |s: f64| x.iter().zip(&y).map(|(&x, &y)| (x + s * y).rem_euclid(d.lx)).collect::<Vec<f64>>();
+        let slow = sheared(0.03);
+        assert!(!list.stale(&slow, &y, &d));
+        assert_eq!(within_cutoff(&list, &slow, &y, &id, &d), brute_force_pairs(&slow, &y, &id, &d));
+        assert!(list.stale(&sheared(0.044), &y, &d));
+        let (mut rebuilds, mut beyond_half_skin) = (0, 0);
+        for _ in 0..60 {
+            let half_skin_alone = {
+                let drift = list.drift(&x, &y, 0, &d);
+                let centre = (0.5 * (drift.lo.0 + drift.hi.0), 0.5 * (drift.lo.1 + drift.hi.1));
+                let (x_ref, y_ref) = (&list.x_ref, &list.y_ref);
+                largest_offset2(&x, &y, x_ref, y_ref, centre, &d) >= 0.25 * list.skin() * list.skin()
+            };
+            let rebuilt = list.update(&x, &y, &id, &kind, &d);
+            rebuilds += rebuilt as usize;
+            beyond_half_skin += half_skin_alone as usize;
+            assert_eq!(within_cutoff(&list, &x, &y, &id, &d), brute_force_pairs(&x, &y, &id, &d));
+            for k in 0..n {
+                x[k] = (x[k] + 0.01 * y[k] / d.ly + 0.03 * (rng.random::<f64>() - 0.5)).rem_euclid(d.lx);
+                y[k] = (y[k] + 0.03 * (rng.random::<f64>() - 0.5)).clamp(d.y0, d.y0 + d.ly);
+            }
+        }
+        assert!(
+            rebuilds > 1 && rebuilds < beyond_half_skin,
+            "{rebuilds} rebuilds, {beyond_half_skin} updates beyond skin / 2"
+        );
     }
 }
