@@ -200,6 +200,24 @@ impl CellList {
         }
     }
 
+    /// Whether `test` holds for some cell that meets the square of half-width `reach` [r_c]
+    /// around `centre` (a position, or one up to a period outside the box along a periodic
+    /// direction): the cells where [`Self::cell_index`] puts every position in the square (and its
+    /// periodic images), wrapping along periodic directions and clamping along a bounded one. A
+    /// cell may be tested twice when the square spans a period.
+    pub fn any_cell_near(&self, centre: (f64, f64), reach: f64, mut test: impl FnMut(usize) -> bool) -> bool {
+        let (nx, ny) = (self.nx as isize, self.ny as isize);
+        let span = |lo: f64, hi: f64, inv: f64| (lo * inv).floor() as isize..=(hi * inv).floor() as isize;
+        let columns = span(centre.0 - reach, centre.0 + reach, self.inv_w);
+        let rows = span(centre.1 - self.y0 - reach, centre.1 - self.y0 + reach, self.inv_h);
+        let rows =
+            if self.periodic_y { rows } else { (*rows.start()).clamp(0, ny - 1)..=(*rows.end()).clamp(0, ny - 1) };
+        rows.into_iter().any(|row| {
+            let first = row.rem_euclid(ny) * nx;
+            columns.clone().any(|column| test((first + column.rem_euclid(nx)) as usize))
+        })
+    }
+
     /// Storage slots in cell order: the permutation that sorts particles for locality.
     pub fn cell_order(&self) -> &[u32] {
         &self.members
@@ -215,16 +233,6 @@ impl CellList {
     #[inline]
     pub fn cell_range(&self, c: usize) -> Range<usize> {
         self.start[c] as usize..self.start[c + 1] as usize
-    }
-
-    /// Number of cells along x (cell c lies in column c % columns, row c / columns).
-    pub fn columns(&self) -> usize {
-        self.nx
-    }
-
-    /// Whether the rows wrap around (a periodic y direction).
-    pub fn periodic_rows(&self) -> bool {
-        self.periodic_y
     }
 
     /// Slots of the particles in the cell at (cx, cy) and the 8 cells around it, wrapping in the
@@ -504,6 +512,35 @@ mod tests {
         let mut id: Vec<u32> = (0..n as u32).collect();
         id.reverse();
         (x, y, id)
+    }
+
+    /// Every position in the square around a centre (taken inside the box or up to a period
+    /// outside it), wrapped into the box, lies in a cell that `any_cell_near` visits, in a
+    /// periodic box and a bounded one, for squares narrower and wider than a cell.
+    #[test]
+    fn the_cells_near_a_square_hold_every_position_in_it() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for d in [
+            Domain { lx: 9.1, y0: -1.0, ly: 6.5, periodic_y: false },
+            Domain { lx: 8.0, y0: 0.0, ly: 7.3, periodic_y: true },
+        ] {
+            let cells = CellList::with_cutoff(&d, 1.3);
+            for _ in 0..200 {
+                let centre = (rng.random_range(-d.lx..2.0 * d.lx), d.y0 + rng.random_range(-d.ly..2.0 * d.ly));
+                let reach = rng.random_range(0.05..3.0);
+                let mut visited = vec![false; cells.cell_count()];
+                assert!(!cells.any_cell_near(centre, reach, |c| {
+                    visited[c] = true;
+                    false
+                }));
+                for _ in 0..200 {
+                    let x = (centre.0 + reach * rng.random_range(-1.0..1.0)).rem_euclid(d.lx);
+                    let y = centre.1 + reach * rng.random_range(-1.0..1.0);
+                    let y = if d.periodic_y { d.y0 + (y - d.y0).rem_euclid(d.ly) } else { y };
+                    assert!(visited[cells.cell_index(x, y)], "({x}, {y}) near {centre:?} within {reach}");
+                }
+            }
+        }
     }
 
     #[test]

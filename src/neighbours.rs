@@ -330,10 +330,9 @@ pub struct PairList {
     /// Positions at the last build [r_c].
     x_ref: Vec<f64>,
     y_ref: Vec<f64>,
-    /// Scratch of the local test of [`Self::stale_after`]: the box of the displacements in each
-    /// cell, and the union of those boxes over each cell's row window of 5 cells [r_c].
-    cell_drift: Vec<Drift>,
-    row_drift: Vec<Drift>,
+    /// Scratch of [`Self::stale_after`]: how many displacements lie beyond skin / 2 of u, per
+    /// block of slots.
+    hot_per_block: Vec<u32>,
     /// Whether the list belongs to the current storage order.
     valid: bool,
     /// Whether `cells` already holds the current positions in the current storage order (after
@@ -366,8 +365,7 @@ impl PairList {
             weights: Vec::new(),
             x_ref: Vec::new(),
             y_ref: Vec::new(),
-            cell_drift: Vec::new(),
-            row_drift: Vec::new(),
+            hot_per_block: Vec::new(),
             valid: false,
             cells_current: false,
             generation: 0,
@@ -514,18 +512,23 @@ impl PairList {
     /// of all displacements since the build (the union of [`Self::drift`] over chunks that
     /// cover every slot). Always true for skin 0.
     ///
-    /// A pair left out of the list was at least r_c + skin apart at the build, and its
-    /// separation has changed by d_i - d_j since; the list is complete while no such change
-    /// reaches skin. Three tests, each run only when the one before cannot rule a rebuild out:
-    /// 1. |d_i - d_j| <= |d_i - u| + |d_j - u| for any common vector u, so no pair can have come
-    ///    within r_c while every displacement lies within skin / 2 (less a rounding margin) of
-    ///    u, the centre of the box: a uniform drift (the mean flow) costs no rebuilds. When half
-    ///    the box's diagonal is below skin / 2 no displacement can reach it, and the particles
-    ///    are not visited;
-    /// 2. otherwise each displacement is tested against skin / 2 from u (in parallel chunks);
-    /// 3. otherwise the local test ([`Self::moved_apart_locally`]), which compares only the
-    ///    displacements of particles near one another, so that a flow that is uniform over a few
-    ///    cells but not over the box (the shear of a channel) costs no rebuilds either.
+    /// A pair left out of the list was at least r_c + skin apart at the build, and has come
+    /// within r_c only if its separation has changed, by d_i - d_j, by more than the skin. As
+    /// |d_i - d_j| <= |d_i - u| + |d_j - u| for any common vector u, no such pair can have both
+    /// displacements within skin / 2 (less a rounding margin) of u, the centre of the box: a
+    /// uniform drift (the mean flow) costs no rebuilds. Two tests, the second only when the
+    /// first cannot decide:
+    /// 1. when half the box's diagonal is below skin / 2, no displacement can reach it: the list
+    ///    is kept;
+    /// 2. each displacement is tested against skin / 2 from u, in parallel chunks, vectorised
+    ///    block by block ([`count_beyond`]). Each particle beyond is tested against the
+    ///    particles that can now be within r_c of it ([`LeftOut::within_cutoff`]): the list is
+    ///    stale when one of them was left out, or when more than one particle in
+    ///    [`HOT_PER_PARTICLE`] of a chunk (and more than [`HOT_AT_LEAST`]) would have to be
+    ///    tested.
+    ///
+    /// Exact (minima, maxima and comparisons, with rounding margins on the side of a rebuild),
+    /// so the answer does not depend on the thread count.
     pub fn stale_after(&mut self, drift: Drift, x: &[f64], y: &[f64], domain: &Domain) -> bool {
         if !self.valid || x.len() != self.x_ref.len() {
             return true;
@@ -538,89 +541,46 @@ impl PairList {
         if half.0 * half.0 + half.1 * half.1 < limit2 * (1.0 - LIMIT_MARGIN) {
             return false;
         }
-        let len = chunk_len(x.len());
-        let chunks = x.chunks(len).zip(y.chunks(len)).zip(self.x_ref.chunks(len)).zip(self.y_ref.chunks(len));
-        let beyond_half_skin = crate::team::map_reduce(
-            chunks,
-            |(((x, y), x_ref), y_ref)| {
-                // Block by block, so that the test stops soon after the first displacement that
-                // reaches the limit.
-                let blocks = x.chunks(STALE_BLOCK).zip(y.chunks(STALE_BLOCK));
-                let mut blocks = blocks.zip(x_ref.chunks(STALE_BLOCK)).zip(y_ref.chunks(STALE_BLOCK));
-                blocks.any(|(((x, y), x_ref), y_ref)| largest_offset2(x, y, x_ref, y_ref, centre, domain) >= limit2)
-            },
-            || false,
-            |a, b| a | b,
-        );
-        beyond_half_skin && self.moved_apart_locally(drift, x, y, domain)
-    }
-
-    /// The local test of [`Self::stale_after`]: whether two particles in cells of the build at
-    /// most two apart (cyclically along a periodic direction) may have moved by skin or more
-    /// relative to each other, or any two particles by r_c + 2 skin or more.
-    ///
-    /// The cells are at least r_c + skin wide, so two particles in cells three or more apart
-    /// along x or y were at least 2 (r_c + skin) apart at the build, and cannot have come within
-    /// r_c while the box of all displacements has a diagonal below r_c + 2 skin. For the nearer
-    /// pairs, each cell's box of displacements is compared with the union of the boxes of the
-    /// 5 x 5 cells around it (itself included): along each axis, the largest difference of a
-    /// displacement in the cell and one in the union bounds that of every such pair. The union
-    /// is taken along the rows first, then along the columns. Exact (minima, maxima and
-    /// comparisons), so the answer does not depend on the thread count; run in parallel blocks
-    /// of rows.
-    fn moved_apart_locally(&mut self, drift: Drift, x: &[f64], y: &[f64], domain: &Domain) -> bool {
-        let (skin, margin) = (self.skin, 1.0 - LIMIT_MARGIN);
-        let far = 1.0 + 2.0 * skin;
-        let spread = (drift.hi.0 - drift.lo.0, drift.hi.1 - drift.lo.1);
-        if spread.0 * spread.0 + spread.1 * spread.1 >= far * far * margin {
-            return true;
-        }
-        let (cells, sorted) = (&self.cells, &self.sorted);
-        let (columns, rows) = (cells.columns(), cells.rows());
-        let count = cells.cell_count();
-        // Whole rows per block, as many blocks as [`chunk_len`] makes of the cells.
-        let block = chunk_len(count).div_ceil(columns) * columns;
-        self.cell_drift.resize(count, Drift::EMPTY);
-        self.row_drift.resize(count, Drift::EMPTY);
-        let order = cells.cell_order();
-        let blocks = self.cell_drift.chunks_mut(block).zip(self.row_drift.chunks_mut(block)).enumerate();
-        crate::team::for_each(blocks, |(b, (own, along_row))| {
-            for (q, own) in own.iter_mut().enumerate() {
-                // The build's positions in cell order are its sorted copy.
-                *own = cells.cell_range(b * block + q).fold(Drift::EMPTY, |box_, place| {
-                    let slot = order[place] as usize;
-                    let d = offset((x[slot], y[slot]), (sorted.x[place], sorted.y[place]), domain);
-                    box_.union(Drift::point(d))
-                });
-            }
-            for (own, along_row) in own.chunks(columns).zip(along_row.chunks_mut(columns)) {
-                for (cx, window) in along_row.iter_mut().enumerate() {
-                    *window = (cx + columns - 2..=cx + columns + 2)
-                        .fold(Drift::EMPTY, |box_, c| box_.union(own[c % columns]));
-                }
-            }
-        });
-        let (own, along_row) = (&self.cell_drift, &self.row_drift);
-        let periodic = cells.periodic_rows();
-        let limit2 = skin * skin * margin;
-        let rows_per_block = block / columns;
-        let row_blocks = (0..rows).step_by(rows_per_block).map(|first| first..(first + rows_per_block).min(rows));
+        let (x_ref, y_ref) = (&self.x_ref[..], &self.y_ref[..]);
+        let offset2 = |k: usize| {
+            let (dx, dy) = displacement(k, (x, y), (x_ref, y_ref), domain);
+            let (ux, uy) = (dx - centre.0, dy - centre.1);
+            ux * ux + uy * uy
+        };
+        let pairs = LeftOut {
+            cells: &self.cells,
+            sorted: &self.sorted,
+            built: (x_ref, y_ref),
+            now: (x, y),
+            domain,
+            cutoff2: self.cells.cutoff2(),
+            centre,
+            // No displacement lies further from u than the box's half diagonal.
+            reach: 1.0 + (half.0 * half.0 + half.1 * half.1).sqrt(),
+        };
+        let (n, len) = (x.len(), chunk_len(x.len()));
+        let blocks_per_chunk = len.div_ceil(STALE_BLOCK);
+        self.hot_per_block.resize(n.div_ceil(len) * blocks_per_chunk, 0);
+        let chunks = (0..n).step_by(len).map(|first| first..(first + len).min(n));
         crate::team::map_reduce(
-            row_blocks,
-            |rows_here| {
-                rows_here.into_iter().any(|cy| {
-                    // The first cell of each row within two of row cy (offset by 2 rows, so that
-                    // row cy - 2 is never below 0), wrapping where the rows are periodic.
-                    let near = (cy + 2 * rows - 2..=cy + 2 * rows + 2)
-                        .filter(move |&r| periodic || (2 * rows..3 * rows).contains(&r))
-                        .map(move |r| (r % rows) * columns);
-                    (0..columns).any(|cx| {
-                        let cell = own[cy * columns + cx];
-                        !cell.is_empty() && {
-                            let around = near.clone().fold(Drift::EMPTY, |box_, row| box_.union(along_row[row + cx]));
-                            cell.largest_difference2(around) >= limit2
-                        }
-                    })
+            chunks.zip(self.hot_per_block.chunks_mut(blocks_per_chunk)),
+            |(slots, hot_per_block)| {
+                let blocks =
+                    slots.clone().step_by(STALE_BLOCK).map(|first| first..(first + STALE_BLOCK).min(slots.end));
+                // First how many there are, block by block, so that no particle is tested when
+                // there are too many.
+                let most = slots.len().div_ceil(HOT_PER_PARTICLE).max(HOT_AT_LEAST);
+                let mut hot = 0;
+                for (b, count) in blocks.clone().zip(hot_per_block.iter_mut()) {
+                    let (xb, yb, xr, yr) = (&x[b.clone()], &y[b.clone()], &x_ref[b.clone()], &y_ref[b]);
+                    *count = count_beyond(xb, yb, xr, yr, centre, limit2, domain) as u32;
+                    hot += *count as usize;
+                    if hot > most {
+                        return true;
+                    }
+                }
+                blocks.zip(hot_per_block.iter()).any(|(b, &count)| {
+                    count > 0 && b.into_iter().any(|i| offset2(i) >= limit2 && pairs.within_cutoff(i))
                 })
             },
             || false,
@@ -628,6 +588,63 @@ impl PairList {
         )
     }
 }
+
+/// At most one particle in this many of a chunk of [`PairList::stale_after`] (but at least
+/// [`HOT_AT_LEAST`]) is tested against the particles around it; beyond, the list is rebuilt. Each
+/// test visits 4 to 9 cells of the build, 2 to 3 times the candidates that a rebuild scans per
+/// particle (in scalar arithmetic, where the rebuild's is vectorised): the tests cost at most a
+/// few per cent of a rebuild.
+const HOT_PER_PARTICLE: usize = 256;
+
+/// See [`HOT_PER_PARTICLE`].
+const HOT_AT_LEAST: usize = 16;
+
+/// What [`PairList::stale_after`] reads to find a pair left out of the list and now within r_c.
+struct LeftOut<'a> {
+    /// The cells of the build, and its particles in their order (positions at the build).
+    cells: &'a CellList,
+    sorted: &'a Sorted,
+    /// Positions at the build and now, by storage slot [r_c].
+    built: (&'a [f64], &'a [f64]),
+    now: (&'a [f64], &'a [f64]),
+    domain: &'a Domain,
+    /// The cells' squared cut-off: pairs closer at the build were listed (or are two walls,
+    /// which carry nothing) [r_c^2].
+    cutoff2: f64,
+    /// u, the centre of the box of displacements [r_c].
+    centre: (f64, f64),
+    /// r_c plus the largest distance of a displacement from u [r_c].
+    reach: f64,
+}
+
+impl LeftOut<'_> {
+    /// Whether slot `i` and a particle left out of its pairs at the build (at least the cells'
+    /// cut-off apart then) are now within r_c. A particle j now within r_c of i lay at the build
+    /// within r_c + |d_j - u| <= `reach` of i's position now less u (as x_j(build) = x_j - d_j),
+    /// so only the cells of the build that meet that square are searched: 2 x 2 to 3 x 3 cells
+    /// while `reach` is below the cells' width. Both distance tests, and the square, leave a
+    /// rounding margin on the side of a rebuild.
+    fn within_cutoff(&self, i: usize) -> bool {
+        let Self { cells, sorted, built: (x_ref, y_ref), now: (x, y), domain, cutoff2, centre, reach } = *self;
+        let (listed2, within2) = (cutoff2 * (1.0 - LIMIT_MARGIN), 1.0 + LIMIT_MARGIN);
+        let order = cells.cell_order();
+        let around = (x[i] - centre.0, y[i] - centre.1);
+        cells.any_cell_near(around, reach * (1.0 + LIMIT_MARGIN) + ROUNDING_REACH, |c| {
+            cells.cell_range(c).any(|q| {
+                let j = order[q] as usize;
+                let (dx, dy) = offset((x[j], y[j]), (x[i], y[i]), domain);
+                dx * dx + dy * dy < within2 && j != i && {
+                    let (bx, by) = offset((sorted.x[q], sorted.y[q]), (x_ref[i], y_ref[i]), domain);
+                    bx * bx + by * by >= listed2
+                }
+            })
+        })
+    }
+}
+
+/// Absolute margin on the square that [`LeftOut::within_cutoff`] searches [r_c]: far more than
+/// the rounding of positions near a cell's edge (~1e-15) and far less than a cell.
+const ROUNDING_REACH: f64 = 1e-6;
 
 /// The bounding box of particle displacements since a pair-list build [r_c]; see
 /// [`PairList::drift`].
@@ -669,7 +686,7 @@ fn displacement_box(x: &[f64], y: &[f64], x_ref: &[f64], y_ref: &[f64], domain: 
     }
     for k in whole..n {
         let (dx, dy) = displacement(k, (x, y), (x_ref, y_ref), domain);
-        d = d.union(Drift::point((dx, dy)));
+        d = d.union(Drift { lo: (dx, dy), hi: (dx, dy) });
     }
     d
 }
@@ -684,7 +701,7 @@ fn displacement(k: usize, (x, y): (&[f64], &[f64]), (x_ref, y_ref): (&[f64], &[f
 }
 
 /// The displacement (minimum image) from `reference` to `position` [r_c]: the one arithmetic of
-/// [`displacement_box`] and [`largest_offset2`].
+/// [`displacement_box`] and [`count_beyond`].
 #[inline(always)]
 fn offset(position: (f64, f64), reference: (f64, f64), domain: &Domain) -> (f64, f64) {
     (domain.image_x(position.0 - reference.0), domain.image_y(position.1 - reference.1))
@@ -693,52 +710,40 @@ fn offset(position: (f64, f64), reference: (f64, f64), domain: &Domain) -> (f64,
 /// Particles per block of the test of each displacement in [`PairList::stale_after`].
 const STALE_BLOCK: usize = 256;
 
-/// The largest squared distance [r_c^2] of a displacement (minimum image) from (`x_ref`,
-/// `y_ref`) to (`x`, `y`) from `centre`, compiled for the widest vectors the CPU offers (a
-/// maximum is exact, so every version gives the same value; NaN is passed over, as by a test of
-/// each distance).
+/// How many displacements (minimum image) from (`x_ref`, `y_ref`) to (`x`, `y`) lie at a squared
+/// distance of `limit2` [r_c^2] or more from `centre` [r_c], compiled for the widest vectors the
+/// CPU offers (counts in lanes).
 #[multiversion(targets("x86_64+avx2"))]
-fn largest_offset2(x: &[f64], y: &[f64], x_ref: &[f64], y_ref: &[f64], centre: (f64, f64), domain: &Domain) -> f64 {
+fn count_beyond(
+    x: &[f64],
+    y: &[f64],
+    x_ref: &[f64],
+    y_ref: &[f64],
+    centre: (f64, f64),
+    limit2: f64,
+    domain: &Domain,
+) -> usize {
     let n = x.len();
     let (y, x_ref, y_ref) = (&y[..n], &x_ref[..n], &y_ref[..n]);
-    let offset2 = |k: usize| {
+    let beyond = |k: usize| {
         let (dx, dy) = displacement(k, (x, y), (x_ref, y_ref), domain);
         let (ux, uy) = (dx - centre.0, dy - centre.1);
-        ux * ux + uy * uy
+        (ux * ux + uy * uy >= limit2) as u64
     };
-    // Maxima in lanes, so that the loop vectorises; the order of the maxima does not matter.
     const LANES: usize = 8;
-    let mut lanes = [f64::NEG_INFINITY; LANES];
+    let mut lanes = [0u64; LANES];
     let whole = n - n % LANES;
     for first in (0..whole).step_by(LANES) {
         for (l, lane) in lanes.iter_mut().enumerate() {
-            *lane = lane.max(offset2(first + l));
+            *lane += beyond(first + l);
         }
     }
-    (whole..n).map(offset2).chain(lanes).fold(f64::NEG_INFINITY, f64::max)
+    ((whole..n).map(beyond).sum::<u64>() + lanes.iter().sum::<u64>()) as usize
 }
 
 impl Drift {
     /// The box of no displacements.
     pub const EMPTY: Drift = Drift { lo: (f64::INFINITY, f64::INFINITY), hi: (f64::NEG_INFINITY, f64::NEG_INFINITY) };
-
-    /// The box of one displacement [r_c].
-    fn point(d: (f64, f64)) -> Drift {
-        Drift { lo: d, hi: d }
-    }
-
-    /// Whether the box holds no displacement.
-    fn is_empty(self) -> bool {
-        self.lo.0 > self.hi.0
-    }
-
-    /// The square of the largest difference, along each axis, of a displacement in this box and
-    /// one in `other` [r_c^2]: a bound on |d_i - d_j|^2 for d_i in one box and d_j in the other.
-    fn largest_difference2(self, other: Drift) -> f64 {
-        let dx = (self.hi.0 - other.lo.0).max(other.hi.0 - self.lo.0);
-        let dy = (self.hi.1 - other.lo.1).max(other.hi.1 - self.lo.1);
-        dx * dx + dy * dy
-    }
 
     /// The box of the displacements of both (exact: minima and maxima).
     pub fn union(self, other: Drift) -> Drift {
@@ -949,22 +954,27 @@ mod tests {
     /// Four displacements of 0.4 skin along +x, -x, +y and -y (in different blocks of the test
     /// of each displacement, the last in the short last block) span a box whose half diagonal,
     /// 0.57 skin, passes skin / 2: then each displacement is tested against skin / 2 from the
-    /// box's centre (here 0), and the list stays valid. When one of them moves 0.8 skin instead,
-    /// wherever it is, the local test keeps the list (it is 0.8 skin from its neighbours, which
-    /// have not moved) and the list still holds every pair within r_c; at 1.05 skin the list is
-    /// stale.
+    /// box's centre (here 0), and the list stays valid. Each of the four has a partner 1.35
+    /// ahead (not listed). When one of them moves 0.8 skin instead, wherever it is, it is tested
+    /// against the particles around it, and the list is kept and still holds every pair within
+    /// r_c; when it moves 1.25 skin, 0.03 past r_c + skin - r_c = skin towards its partner, the
+    /// list is stale.
     #[test]
     fn a_displacement_is_tested_against_half_the_skin_then_against_its_neighbours() {
         let d = Domain { lx: 40.0, y0: 0.0, ly: 40.0, periodic_y: true };
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let n = 3 * STALE_BLOCK + 100;
-        let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
-        let y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.ly).collect();
-        let id: Vec<u32> = (0..n as u32).collect();
-        let mut list = PairList::new(&d, 0.3);
-        assert!(list.update(&x, &y, &id, &vec![ParticleKind::Fluid; n], &d));
+        let mut x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
+        let mut y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.ly).collect();
         let moved =
             [(3, (1.0, 0.0)), (STALE_BLOCK + 7, (-1.0, 0.0)), (2 * STALE_BLOCK, (0.0, 1.0)), (n - 1, (0.0, -1.0))];
+        for &(k, (ux, uy)) in &moved {
+            x.push((x[k] + 1.35 * ux).rem_euclid(d.lx));
+            y.push((y[k] + 1.35 * uy).rem_euclid(d.ly));
+        }
+        let id: Vec<u32> = (0..x.len() as u32).collect();
+        let mut list = PairList::new(&d, 0.3);
+        assert!(list.update(&x, &y, &id, &vec![ParticleKind::Fluid; x.len()], &d));
         let skin = list.skin();
         let displaced = |far: Option<(usize, f64)>| {
             let (mut x, mut y) = (x.clone(), y.clone());
@@ -978,14 +988,17 @@ mod tests {
             }
             (x, y)
         };
+        let complete = |x: &[f64], y: &[f64], list: &PairList| {
+            assert_eq!(within_cutoff(list, x, y, &id, &d), brute_force_pairs(x, y, &id, &d));
+        };
         let (x0, y0) = displaced(None);
         assert!(!list.stale(&x0, &y0, &d));
         for &(k, _) in &moved {
             let (xk, yk) = displaced(Some((k, 0.8)));
             assert!(!list.stale(&xk, &yk, &d), "slot {k} 0.8 skin from its neighbours");
-            assert_eq!(within_cutoff(&list, &xk, &yk, &id, &d), brute_force_pairs(&xk, &yk, &id, &d));
-            let (xk, yk) = displaced(Some((k, 1.05)));
-            assert!(list.stale(&xk, &yk, &d), "slot {k} 1.05 skin from its neighbours");
+            complete(&xk, &yk, &list);
+            let (xk, yk) = displaced(Some((k, 1.25)));
+            assert!(list.stale(&xk, &yk, &d), "slot {k} within r_c of its partner");
         }
     }
 
@@ -996,13 +1009,14 @@ mod tests {
     fn a_pair_two_cells_apart_that_closes_in_makes_the_list_stale() {
         let d = Domain { lx: 20.0, y0: 0.0, ly: 20.0, periodic_y: false };
         let mut list = PairList::new(&d, 0.3);
-        let width = d.lx / list.cells.columns() as f64;
+        let width = d.lx / (list.cells.cell_count() / list.cells.rows()) as f64;
         assert!(width >= 1.3 && (d.ly / list.cells.rows() as f64 - width).abs() < 1e-12);
         let id = [0, 1];
         for along_x in [true, false] {
             // Near the far edge of cell 3 and the near edge of cell 5, in the middle of a row.
             let (a, b, middle) = (4.0 * width - 0.01, 5.0 * width + 0.01, 5.5 * width);
             let (mut x, mut y) = if along_x { ([a, b], [middle; 2]) } else { ([middle; 2], [a, b]) };
+            list.invalidate();
             assert!(list.update(&x, &y, &id, &[ParticleKind::Fluid; 2], &d));
             assert!(list.is_empty(), "not within r_c + skin");
             let closing = if along_x { &mut x } else { &mut y };
@@ -1012,15 +1026,28 @@ mod tests {
         }
     }
 
-    /// A shear d_x = s y across a bounded box 40 high (2 particles per unit area): for s = 0.03 the displacements spread over
-    /// 1.2 in the box (far more than skin / 2 from any centre) but by less than 3 cell heights x
-    /// s = 0.16 within any 5 x 5 cells, and the list stays valid and complete; for s = 0.044 the
-    /// spread over the box, 1.76, passes r_c + 2 skin and the list is stale, although no pair
-    /// within two cells has moved by the skin. Then, over 60 updates of a shear and random
-    /// jitter, the list holds every pair within r_c after each, and is rebuilt less often than
-    /// a test of each displacement against skin / 2 alone would rebuild it.
+    /// A particle moved 3.2 towards one 4.1 away, three cells of the build further along x: the
+    /// pair is now within r_c, and the list is stale (the search reaches r_c + 1.6 from the
+    /// particle's position less the box's centre, 1.6 along x).
     #[test]
-    fn a_shear_that_is_slow_across_a_few_cells_keeps_the_list() {
+    fn a_particle_that_moves_several_cells_makes_the_list_stale() {
+        let d = Domain { lx: 20.0, y0: 0.0, ly: 20.0, periodic_y: false };
+        let mut list = PairList::new(&d, 0.3);
+        let width = d.lx / (list.cells.cell_count() / list.cells.rows()) as f64;
+        let (mut x, y) = ([2.5 * width, 2.5 * width + 4.1], [10.0; 2]);
+        assert_eq!(list.cells.cell_index(x[1], y[1]) - list.cells.cell_index(x[0], y[0]), 3);
+        let id = [0, 1];
+        assert!(list.update(&x, &y, &id, &[ParticleKind::Fluid; 2], &d));
+        x[0] += 3.2;
+        assert_eq!(brute_force_pairs(&x, &y, &id, &d), vec![(0, 1)]);
+        assert!(list.stale(&x, &y, &d));
+    }
+
+    /// A shear d_x = 0.01 y / W per update across a bounded box W = 40 high, with random jitter:
+    /// after each of 60 updates the list holds every pair within r_c, and it is rebuilt less
+    /// often than a test of each displacement against skin / 2 alone would rebuild it.
+    #[test]
+    fn a_list_kept_beyond_half_the_skin_holds_every_pair_within_the_cutoff() {
         let d = Domain { lx: 40.0, y0: 0.0, ly: 40.0, periodic_y: false };
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let n = (2.0 * d.lx * d.ly) as usize;
@@ -1029,31 +1056,26 @@ mod tests {
         let id: Vec<u32> = (0..n as u32).collect();
         let kind = vec![ParticleKind::Fluid; n];
         let mut list = PairList::new(&d, 0.3);
-        assert!(list.update(&x, &y, &id, &kind, &d));
-        let sheared = |s: f64| x.iter().zip(&y).map(|(&x, &y)| (x + s * y).rem_euclid(d.lx)).collect::<Vec<f64>>();
-        let slow = sheared(0.03);
-        assert!(!list.stale(&slow, &y, &d));
-        assert_eq!(within_cutoff(&list, &slow, &y, &id, &d), brute_force_pairs(&slow, &y, &id, &d));
-        assert!(list.stale(&sheared(0.044), &y, &d));
         let (mut rebuilds, mut beyond_half_skin) = (0, 0);
         for _ in 0..60 {
-            let half_skin_alone = {
+            let half_skin_alone = list.valid && {
                 let drift = list.drift(&x, &y, 0, &d);
                 let centre = (0.5 * (drift.lo.0 + drift.hi.0), 0.5 * (drift.lo.1 + drift.hi.1));
-                let (x_ref, y_ref) = (&list.x_ref, &list.y_ref);
-                largest_offset2(&x, &y, x_ref, y_ref, centre, &d) >= 0.25 * list.skin() * list.skin()
+                count_beyond(&x, &y, &list.x_ref, &list.y_ref, centre, 0.25 * list.skin() * list.skin(), &d) > 0
             };
-            let rebuilt = list.update(&x, &y, &id, &kind, &d);
-            rebuilds += rebuilt as usize;
             beyond_half_skin += half_skin_alone as usize;
+            if list.update(&x, &y, &id, &kind, &d) {
+                rebuilds += 1;
+            }
             assert_eq!(within_cutoff(&list, &x, &y, &id, &d), brute_force_pairs(&x, &y, &id, &d));
             for k in 0..n {
                 x[k] = (x[k] + 0.01 * y[k] / d.ly + 0.03 * (rng.random::<f64>() - 0.5)).rem_euclid(d.lx);
                 y[k] = (y[k] + 0.03 * (rng.random::<f64>() - 0.5)).clamp(d.y0, d.y0 + d.ly);
             }
         }
+        // The first update builds the list.
         assert!(
-            rebuilds > 1 && rebuilds < beyond_half_skin,
+            rebuilds > 2 && rebuilds - 1 < beyond_half_skin,
             "{rebuilds} rebuilds, {beyond_half_skin} updates beyond skin / 2"
         );
     }
