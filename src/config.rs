@@ -204,8 +204,9 @@ pub struct Run {
     /// on it). Range: >= 1.
     pub resort_interval: u64,
     /// Skin of the Verlet pair list [r_c]: pairs within r_c + skin are listed and the list is
-    /// rebuilt when a particle has moved skin / 2 (speed only; results do not depend on it; 0
-    /// rebuilds every step). Range: [0, 1].
+    /// rebuilt when a pair left out may have come within r_c, at the earliest when a particle
+    /// has moved skin / 2 (speed only; results do not depend on it; 0 rebuilds every step).
+    /// Range: [0, 1].
     pub neighbour_skin: f64,
 }
 
