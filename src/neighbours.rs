@@ -542,11 +542,6 @@ impl PairList {
             return false;
         }
         let (x_ref, y_ref) = (&self.x_ref[..], &self.y_ref[..]);
-        let offset2 = |k: usize| {
-            let (dx, dy) = displacement(k, (x, y), (x_ref, y_ref), domain);
-            let (ux, uy) = (dx - centre.0, dy - centre.1);
-            ux * ux + uy * uy
-        };
         let pairs = LeftOut {
             cells: &self.cells,
             sorted: &self.sorted,
@@ -580,7 +575,11 @@ impl PairList {
                     }
                 }
                 blocks.zip(hot_per_block.iter()).any(|(b, &count)| {
-                    count > 0 && b.into_iter().any(|i| offset2(i) >= limit2 && pairs.within_cutoff(i))
+                    count > 0
+                        && b.into_iter().any(|i| {
+                            distance2_from(centre, i, (x, y), (x_ref, y_ref), domain) >= limit2
+                                && pairs.within_cutoff(i)
+                        })
                 })
             },
             || false,
@@ -710,6 +709,20 @@ fn offset(position: (f64, f64), reference: (f64, f64), domain: &Domain) -> (f64,
 /// Particles per block of the test of each displacement in [`PairList::stale_after`].
 const STALE_BLOCK: usize = 256;
 
+/// The squared distance [r_c^2] of the displacement of slot `k` ([`displacement`]) from `centre`.
+#[inline(always)]
+fn distance2_from(
+    centre: (f64, f64),
+    k: usize,
+    (x, y): (&[f64], &[f64]),
+    (x_ref, y_ref): (&[f64], &[f64]),
+    domain: &Domain,
+) -> f64 {
+    let (dx, dy) = displacement(k, (x, y), (x_ref, y_ref), domain);
+    let (ux, uy) = (dx - centre.0, dy - centre.1);
+    ux * ux + uy * uy
+}
+
 /// How many displacements (minimum image) from (`x_ref`, `y_ref`) to (`x`, `y`) lie at a squared
 /// distance of `limit2` [r_c^2] or more from `centre` [r_c], compiled for the widest vectors the
 /// CPU offers (counts in lanes).
@@ -725,11 +738,7 @@ fn count_beyond(
 ) -> usize {
     let n = x.len();
     let (y, x_ref, y_ref) = (&y[..n], &x_ref[..n], &y_ref[..n]);
-    let beyond = |k: usize| {
-        let (dx, dy) = displacement(k, (x, y), (x_ref, y_ref), domain);
-        let (ux, uy) = (dx - centre.0, dy - centre.1);
-        (ux * ux + uy * uy >= limit2) as u64
-    };
+    let beyond = |k: usize| (distance2_from(centre, k, (x, y), (x_ref, y_ref), domain) >= limit2) as u64;
     const LANES: usize = 8;
     let mut lanes = [0u64; LANES];
     let whole = n - n % LANES;
