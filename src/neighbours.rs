@@ -524,8 +524,7 @@ impl PairList {
     ///    block by block ([`count_beyond`]). Each particle beyond is tested against the
     ///    particles that can now be within r_c of it ([`LeftOut::within_cutoff`]): the list is
     ///    stale when one of them was left out, or when more than one particle in
-    ///    [`HOT_PER_PARTICLE`] of a chunk (and more than [`HOT_AT_LEAST`]) would have to be
-    ///    tested.
+    ///    [`HOT_PER_PARTICLE`] (and more than [`HOT_AT_LEAST`]) would have to be tested.
     ///
     /// Exact (minima, maxima and comparisons, with rounding margins on the side of a rebuild),
     /// so the answer does not depend on the thread count.
@@ -557,24 +556,38 @@ impl PairList {
         let blocks_per_chunk = len.div_ceil(STALE_BLOCK);
         self.hot_per_block.resize(n.div_ceil(len) * blocks_per_chunk, 0);
         let chunks = (0..n).step_by(len).map(|first| first..(first + len).min(n));
-        crate::team::map_reduce(
-            chunks.zip(self.hot_per_block.chunks_mut(blocks_per_chunk)),
+        let blocks = |slots: Range<usize>| {
+            let end = slots.end;
+            slots.step_by(STALE_BLOCK).map(move |first| first..(first + STALE_BLOCK).min(end))
+        };
+        // First how many lie beyond, block by block, so that no particle is tested when there
+        // are too many (a chunk stops counting once it alone has too many).
+        let most = n.div_ceil(HOT_PER_PARTICLE).max(HOT_AT_LEAST);
+        let hot = crate::team::map_reduce(
+            chunks.clone().zip(self.hot_per_block.chunks_mut(blocks_per_chunk)),
             |(slots, hot_per_block)| {
-                let blocks =
-                    slots.clone().step_by(STALE_BLOCK).map(|first| first..(first + STALE_BLOCK).min(slots.end));
-                // First how many there are, block by block, so that no particle is tested when
-                // there are too many.
-                let most = slots.len().div_ceil(HOT_PER_PARTICLE).max(HOT_AT_LEAST);
                 let mut hot = 0;
-                for (b, count) in blocks.clone().zip(hot_per_block.iter_mut()) {
+                for (b, count) in blocks(slots).zip(hot_per_block.iter_mut()) {
                     let (xb, yb, xr, yr) = (&x[b.clone()], &y[b.clone()], &x_ref[b.clone()], &y_ref[b]);
                     *count = count_beyond(xb, yb, xr, yr, centre, limit2, domain) as u32;
                     hot += *count as usize;
                     if hot > most {
-                        return true;
+                        break;
                     }
                 }
-                blocks.zip(hot_per_block.iter()).any(|(b, &count)| {
+                hot
+            },
+            || 0,
+            |a, b| a + b,
+        );
+        if hot > most {
+            return true;
+        }
+        let hot_per_block = &self.hot_per_block;
+        crate::team::map_reduce(
+            chunks.zip(hot_per_block.chunks(blocks_per_chunk)),
+            |(slots, hot_per_block)| {
+                blocks(slots).zip(hot_per_block).any(|(b, &count)| {
                     count > 0
                         && b.into_iter().any(|i| {
                             distance2_from(centre, i, (x, y), (x_ref, y_ref), domain) >= limit2
@@ -588,8 +601,8 @@ impl PairList {
     }
 }
 
-/// At most one particle in this many of a chunk of [`PairList::stale_after`] (but at least
-/// [`HOT_AT_LEAST`]) is tested against the particles around it; beyond, the list is rebuilt. Each
+/// At most one particle in this many (but at least [`HOT_AT_LEAST`]) is tested against the
+/// particles around it in [`PairList::stale_after`]; beyond, the list is rebuilt. Each
 /// test visits 4 to 9 cells of the build, 2 to 3 times the candidates that a rebuild scans per
 /// particle (in scalar arithmetic, where the rebuild's is vectorised): the tests cost at most a
 /// few per cent of a rebuild.
@@ -1009,6 +1022,46 @@ mod tests {
             let (xk, yk) = displaced(Some((k, 1.25)));
             assert!(list.stale(&xk, &yk, &d), "slot {k} within r_c of its partner");
         }
+    }
+
+    /// 20 displacements beyond skin / 2, all in the first half of the slots (one chunk's worth
+    /// on two threads), with no pair left out now within r_c: below the cap on the particles
+    /// tested one by one (32 for these 8,192 particles), so the list is kept on one thread and on
+    /// two alike, although 20 is more than a sixteenth of each half. With 40 more in the second
+    /// half the cap is passed and the list is stale, again on both.
+    #[test]
+    fn the_decision_does_not_depend_on_the_thread_count() {
+        let d = Domain { lx: 64.0, y0: 0.0, ly: 32.0, periodic_y: true };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let n = 8192;
+        let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
+        let y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.ly).collect();
+        let id: Vec<u32> = (0..n as u32).collect();
+        let kind = vec![ParticleKind::Fluid; n];
+        let decide = |threads: usize, moved: &[usize]| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+            pool.install(|| {
+                let mut list = PairList::new(&d, 0.3);
+                assert!(list.update(&x, &y, &id, &kind, &d));
+                let (mut x, y) = (x.clone(), y.clone());
+                // Opposite displacements of 0.18, so that the box's centre stays at 0 and the
+                // particles that have not moved stay within skin / 2 of it.
+                for (k, &slot) in moved.iter().enumerate() {
+                    let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+                    x[slot] = (x[slot] + sign * 0.18).rem_euclid(d.lx);
+                }
+                let stale = list.stale(&x, &y, &d);
+                if !stale {
+                    assert_eq!(within_cutoff(&list, &x, &y, &id, &d), brute_force_pairs(&x, &y, &id, &d));
+                }
+                stale
+            })
+        };
+        let few: Vec<usize> = (0..20).map(|k| 97 * k).collect();
+        assert!(few.iter().all(|&k| k < n / 2));
+        assert!(!decide(1, &few) && !decide(2, &few));
+        let many: Vec<usize> = few.iter().copied().chain((0..40).map(|k| n / 2 + 97 * k)).collect();
+        assert!(decide(1, &many) && decide(2, &many));
     }
 
     /// Two particles in cells of the build two apart (along x, then along y), 1.35 apart and so
