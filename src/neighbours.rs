@@ -532,7 +532,7 @@ impl PairList {
         if !self.valid || x.len() != self.x_ref.len() {
             return true;
         }
-        let centre = (0.5 * (drift.lo.0 + drift.hi.0), 0.5 * (drift.lo.1 + drift.hi.1));
+        let centre = drift.centre();
         let limit = 0.5 * self.skin * (1.0 - LIMIT_MARGIN);
         let limit2 = limit * limit;
         let half = (0.5 * (drift.hi.0 - drift.lo.0), 0.5 * (drift.hi.1 - drift.lo.1));
@@ -543,7 +543,6 @@ impl PairList {
         let (x_ref, y_ref) = (&self.x_ref[..], &self.y_ref[..]);
         let pairs = LeftOut {
             cells: &self.cells,
-            sorted: &self.sorted,
             built: (x_ref, y_ref),
             now: (x, y),
             domain,
@@ -613,9 +612,8 @@ const HOT_AT_LEAST: usize = 16;
 
 /// What [`PairList::stale_after`] reads to find a pair left out of the list and now within r_c.
 struct LeftOut<'a> {
-    /// The cells of the build, and its particles in their order (positions at the build).
+    /// The cells of the build.
     cells: &'a CellList,
-    sorted: &'a Sorted,
     /// Positions at the build and now, by storage slot [r_c].
     built: (&'a [f64], &'a [f64]),
     now: (&'a [f64], &'a [f64]),
@@ -637,7 +635,7 @@ impl LeftOut<'_> {
     /// while `reach` is below the cells' width. Both distance tests, and the square, leave a
     /// rounding margin on the side of a rebuild.
     fn within_cutoff(&self, i: usize) -> bool {
-        let Self { cells, sorted, built: (x_ref, y_ref), now: (x, y), domain, cutoff2, centre, reach } = *self;
+        let Self { cells, built: (x_ref, y_ref), now: (x, y), domain, cutoff2, centre, reach } = *self;
         let (listed2, within2) = (cutoff2 * (1.0 - LIMIT_MARGIN), 1.0 + LIMIT_MARGIN);
         let order = cells.cell_order();
         let around = (x[i] - centre.0, y[i] - centre.1);
@@ -646,7 +644,7 @@ impl LeftOut<'_> {
                 let j = order[q] as usize;
                 let (dx, dy) = offset((x[j], y[j]), (x[i], y[i]), domain);
                 dx * dx + dy * dy < within2 && j != i && {
-                    let (bx, by) = offset((sorted.x[q], sorted.y[q]), (x_ref[i], y_ref[i]), domain);
+                    let (bx, by) = offset((x_ref[j], y_ref[j]), (x_ref[i], y_ref[i]), domain);
                     bx * bx + by * by >= listed2
                 }
             })
@@ -766,6 +764,11 @@ fn count_beyond(
 impl Drift {
     /// The box of no displacements.
     pub const EMPTY: Drift = Drift { lo: (f64::INFINITY, f64::INFINITY), hi: (f64::NEG_INFINITY, f64::NEG_INFINITY) };
+
+    /// The centre of the box [r_c].
+    fn centre(self) -> (f64, f64) {
+        (0.5 * (self.lo.0 + self.hi.0), 0.5 * (self.lo.1 + self.hi.1))
+    }
 
     /// The box of the displacements of both (exact: minima and maxima).
     pub fn union(self, other: Drift) -> Drift {
@@ -1121,8 +1124,7 @@ mod tests {
         let (mut rebuilds, mut beyond_half_skin) = (0, 0);
         for _ in 0..60 {
             let half_skin_alone = list.valid && {
-                let drift = list.drift(&x, &y, 0, &d);
-                let centre = (0.5 * (drift.lo.0 + drift.hi.0), 0.5 * (drift.lo.1 + drift.hi.1));
+                let centre = list.drift(&x, &y, 0, &d).centre();
                 count_beyond(&x, &y, &list.x_ref, &list.y_ref, centre, 0.25 * list.skin() * list.skin(), &d) > 0
             };
             beyond_half_skin += half_skin_alone as usize;
