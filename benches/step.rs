@@ -47,6 +47,7 @@ use biofilm_dpd::neighbours::PairList;
 use biofilm_dpd::presets::preset;
 use biofilm_dpd::rng::Stream;
 use biofilm_dpd::sim::Simulation;
+use biofilm_dpd::simd::Instructions;
 use biofilm_dpd::state::ParticleKind;
 use biofilm_dpd::substrate::ExchangeParams;
 use biofilm_dpd::team::with_team;
@@ -120,6 +121,7 @@ fn settings<'a>(table: &'a PairTable, sim: &Simulation, exchange: Option<Exchang
         body_force: [0.0; ParticleKind::COUNT],
         store_forces: true,
         exchange_across_x: false,
+        instructions: Instructions::widest(),
     }
 }
 

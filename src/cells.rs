@@ -491,7 +491,7 @@ pub fn cell_list_pairs(cells: &CellList, x: &[f64], y: &[f64], id: &[u32], domai
 const STENCIL: [(isize, usize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
 
 /// [`CellList::cell_index`] of each position (`x`, `y`) into `cells`.
-#[multiversion(targets("x86_64+avx2"))]
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2", "x86_64+avx2"))]
 fn cell_indices(grid: &CellList, x: &[f64], y: &[f64], cells: &mut [u32]) {
     let n = cells.len();
     let (x, y) = (&x[..n], &y[..n]);

@@ -20,6 +20,7 @@ use crate::fixed::{FIXED_SCALE, to_fixed_lanes};
 use crate::forces::{PairCoefficients, PairTable, dpd_pair};
 use crate::neighbours::{PairList, Segment};
 use crate::rng::{LANES, Stream, pair_words, pair_words_lanes, unit_variance};
+use crate::simd::Instructions;
 use crate::state::{Chunk, PIECE, ParticleKind, Particles, SharedParticles, SharedSlice, chunk_len, claim_for_writing};
 use crate::substrate::{ExchangeParams, exchange_pair};
 use crate::team::{Handoff, MAX_THREADS, runs_together};
@@ -242,6 +243,9 @@ pub struct PassSettings<'a> {
     /// the boundary is the inlet/outlet plane, where fresh fluid enters with the inlet
     /// concentration and the outlet has no diffusive flux back into the inlet.
     pub exchange_across_x: bool,
+    /// The instruction set the pass runs in: [`Instructions::widest`] in a run; any other the
+    /// CPU offers gives the same bits.
+    pub instructions: Instructions,
 }
 
 #[inline]
@@ -360,7 +364,7 @@ fn exchange_lanes(
 /// (ids, velocity difference, kinds' coefficients, concentrations) into `batch`, and pads the
 /// last group of lanes with pairs that exert no force and exchange nothing.
 #[inline(always)]
-fn gather_pairs(
+fn gather_pairs<L: SlotLoops>(
     batch: &mut Batch,
     p: &SharedParticles,
     vel: Velocities,
@@ -371,7 +375,6 @@ fn gather_pairs(
     let m = batch.len;
     let n = p.len();
     let (id, kind, c_s, x) = (&p.id[..n], &p.kind[..n], p.c_s, p.x);
-    let (vx, vy) = vel;
     let padded = m.next_multiple_of(LANES);
     let Batch { a, b, dx, dy, lo, hi, dvx, dvy, pair_kinds, force, exchange, strength, bond, c_a, c_b, .. } = batch;
     let pair_kinds = &mut pair_kinds[..m];
@@ -380,22 +383,12 @@ fn gather_pairs(
     let (force, exchange, strength) = (&mut force[..padded], &mut exchange[..padded], &mut strength[..padded]);
     let (bond, c_a, c_b) = (&mut bond[..padded], &mut c_a[..padded], &mut c_b[..padded]);
     // Several short loops rather than one: each keeps its few arrays in registers.
+    L::ids_and_velocities((a, b), id, vel, (lo, hi, dvx, dvy));
     for k in 0..m {
         let (a, b) = (a[k] as usize, b[k] as usize);
         debug_assert!(a < n && b < n);
         // SAFETY: every slot of the batch comes from a list built for these `n` particles
-        // (`pair_pass` checks the count), in the worker's window, which no thread writes during
-        // the pass.
-        unsafe {
-            lo[k] = *id.get_unchecked(a);
-            hi[k] = *id.get_unchecked(b);
-            dvx[k] = vx.read(a) - vx.read(b);
-            dvy[k] = vy.read(a) - vy.read(b);
-        }
-    }
-    for k in 0..m {
-        let (a, b) = (a[k] as usize, b[k] as usize);
-        // SAFETY: as above.
+        // (`pair_pass` checks the count).
         let q = unsafe { *kind.get_unchecked(a) as usize * ParticleKind::COUNT + *kind.get_unchecked(b) as usize };
         pair_kinds[k] = q as u8;
         force[k] = t.force[q];
@@ -578,6 +571,214 @@ fn gather_within_cutoff<const PERIODIC_Y: bool>(
     n
 }
 
+/// The pass's loops that read the particles at the slots of its pairs (gathers), in one
+/// instruction set: [`ScalarLoops`] or [`Avx512Loops`], which give the same bits.
+trait SlotLoops {
+    /// The listed pairs `entries` within r_c at positions (`x`, `y`) into `batch`; returns their
+    /// count ([`gather_within_cutoff`]).
+    fn within_cutoff(
+        batch: &mut Batch,
+        entries: [&[u32]; 2],
+        positions: (SharedSlice<f64>, SharedSlice<f64>),
+        domain: &Domain,
+    ) -> usize;
+
+    /// For the pairs of slots (`a`, `b`): the ids `lo` = id[a], `hi` = id[b] and the velocity
+    /// differences `dvx`, `dvy` = v[a] - v[b] (of `vel`) [r_c / time]. `lo`, `hi`, `dvx` and `dvy`
+    /// may be written past `a.len()` up to the next multiple of 8 (padding, set afterwards).
+    fn ids_and_velocities(
+        slots: (&[u32], &[u32]),
+        id: &[u32],
+        vel: Velocities,
+        out: (&mut [u32], &mut [u32], &mut [f64], &mut [f64]),
+    );
+}
+
+/// The slot loops one pair at a time (the compiler vectorises what it can).
+struct ScalarLoops;
+
+impl SlotLoops for ScalarLoops {
+    #[inline(always)]
+    fn within_cutoff(
+        batch: &mut Batch,
+        entries: [&[u32]; 2],
+        positions: (SharedSlice<f64>, SharedSlice<f64>),
+        domain: &Domain,
+    ) -> usize {
+        if domain.periodic_y {
+            gather_within_cutoff::<true>(batch, entries, positions, domain)
+        } else {
+            gather_within_cutoff::<false>(batch, entries, positions, domain)
+        }
+    }
+
+    #[inline(always)]
+    fn ids_and_velocities(
+        (a, b): (&[u32], &[u32]),
+        id: &[u32],
+        (vx, vy): Velocities,
+        (lo, hi, dvx, dvy): (&mut [u32], &mut [u32], &mut [f64], &mut [f64]),
+    ) {
+        let m = a.len();
+        assert!(b.len() == m && lo.len() >= m && hi.len() >= m && dvx.len() >= m && dvy.len() >= m);
+        for k in 0..m {
+            let (a, b) = (a[k] as usize, b[k] as usize);
+            debug_assert!(a < id.len() && b < id.len());
+            // SAFETY: every slot of the batch comes from a list built for these particles
+            // (`pair_pass` checks the count), in the worker's window, which no thread writes
+            // during the pass.
+            unsafe {
+                lo[k] = *id.get_unchecked(a);
+                hi[k] = *id.get_unchecked(b);
+                dvx[k] = vx.read(a) - vx.read(b);
+                dvy[k] = vy.read(a) - vy.read(b);
+            }
+        }
+    }
+}
+
+/// The slot loops in AVX-512 vectors of 8 pairs: gathers, and compress for the filter. Only
+/// [`run_worker_avx512`] uses them, once the CPU's support is checked.
+#[cfg(target_arch = "x86_64")]
+struct Avx512Loops;
+
+#[cfg(target_arch = "x86_64")]
+impl SlotLoops for Avx512Loops {
+    #[inline(always)]
+    fn within_cutoff(
+        batch: &mut Batch,
+        entries: [&[u32]; 2],
+        positions: (SharedSlice<f64>, SharedSlice<f64>),
+        domain: &Domain,
+    ) -> usize {
+        // SAFETY: used only in `run_worker_avx512`, on a CPU with AVX-512; every entry is a slot
+        // of the particles (`pair_pass` checks the list's count), none of which the pass writes.
+        unsafe { within_cutoff_avx512(batch, entries, positions, domain) }
+    }
+
+    #[inline(always)]
+    fn ids_and_velocities(
+        slots: (&[u32], &[u32]),
+        id: &[u32],
+        vel: Velocities,
+        out: (&mut [u32], &mut [u32], &mut [f64], &mut [f64]),
+    ) {
+        // SAFETY: used only in `run_worker_avx512`, on a CPU with AVX-512; the slots come from a
+        // list built for these particles (`pair_pass` checks the count).
+        unsafe { ids_and_velocities_avx512(slots, id, vel, out) }
+    }
+}
+
+/// [`SlotLoops::ids_and_velocities`] in AVX-512 vectors of 8 pairs: ids and velocities gathered,
+/// the differences in the same IEEE arithmetic as [`ScalarLoops`].
+///
+/// # Safety
+/// The CPU must support AVX-512F and AVX-512VL; every slot is below `id.len()`, and no thread
+/// writes the velocities at the slots during the pass.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl")]
+#[inline]
+unsafe fn ids_and_velocities_avx512(
+    (a, b): (&[u32], &[u32]),
+    id: &[u32],
+    (vx, vy): Velocities,
+    (lo, hi, dvx, dvy): (&mut [u32], &mut [u32], &mut [f64], &mut [f64]),
+) {
+    use std::arch::x86_64::*;
+    let m = a.len();
+    let whole = m.next_multiple_of(8);
+    assert!(b.len() == m && lo.len() >= whole && hi.len() >= whole && dvx.len() >= whole && dvy.len() >= whole);
+    let n = id.len();
+    assert!(vx.slot_count() == n && vy.slot_count() == n && n <= i32::MAX as usize);
+    let (zero, zero_ids) = (_mm512_setzero_pd(), _mm256_setzero_si256());
+    let mut k = 0;
+    while k < m {
+        let left = m - k;
+        let lanes: __mmask8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
+        // SAFETY (this block): masked loads read entries k..m of the slots; the gathers read the
+        // slots loaded, below n (the caller's promise); the stores write entries k..k + 8 <=
+        // `whole`, inside the outputs by the assertion.
+        unsafe {
+            let sa = _mm256_maskz_loadu_epi32(lanes, a.as_ptr().add(k) as *const i32);
+            let sb = _mm256_maskz_loadu_epi32(lanes, b.as_ptr().add(k) as *const i32);
+            let id_a = _mm256_mmask_i32gather_epi32::<4>(zero_ids, lanes, sa, id.as_ptr() as *const i32);
+            let id_b = _mm256_mmask_i32gather_epi32::<4>(zero_ids, lanes, sb, id.as_ptr() as *const i32);
+            let vx_a = _mm512_mask_i32gather_pd::<8>(zero, lanes, sa, vx.as_ptr());
+            let vx_b = _mm512_mask_i32gather_pd::<8>(zero, lanes, sb, vx.as_ptr());
+            let vy_a = _mm512_mask_i32gather_pd::<8>(zero, lanes, sa, vy.as_ptr());
+            let vy_b = _mm512_mask_i32gather_pd::<8>(zero, lanes, sb, vy.as_ptr());
+            _mm256_storeu_si256(lo.as_mut_ptr().add(k) as *mut __m256i, id_a);
+            _mm256_storeu_si256(hi.as_mut_ptr().add(k) as *mut __m256i, id_b);
+            _mm512_storeu_pd(dvx.as_mut_ptr().add(k), _mm512_sub_pd(vx_a, vx_b));
+            _mm512_storeu_pd(dvy.as_mut_ptr().add(k), _mm512_sub_pd(vy_a, vy_b));
+        }
+        k += 8;
+    }
+}
+
+/// [`gather_within_cutoff`] in AVX-512 vectors of 8 listed pairs, with the same arithmetic (so
+/// the same pairs, in the same order, with the same separations): the positions of both slots
+/// are gathered, and the pairs within r_c are compressed to the front of vectors that are stored
+/// whole at the count.
+///
+/// # Safety
+/// The CPU must support AVX-512F and AVX-512VL; every entry must be a slot of the positions, none
+/// of which any thread writes during the pass.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl")]
+#[inline]
+unsafe fn within_cutoff_avx512(
+    batch: &mut Batch,
+    entries: [&[u32]; 2],
+    (x, y): (SharedSlice<f64>, SharedSlice<f64>),
+    domain: &Domain,
+) -> usize {
+    use crate::simd::image_avx512;
+    use std::arch::x86_64::*;
+    let [first, second] = entries;
+    let len = first.len();
+    // Whole vectors stored at the count n <= k stay inside the block (k < len <= BLOCK, both
+    // multiples of 8), and the gathers' 32-bit offsets are signed.
+    const { assert!(BLOCK.is_multiple_of(8)) };
+    assert!(len <= BLOCK && second.len() == len && batch.a.len() >= BLOCK && batch.b.len() >= BLOCK);
+    assert!(batch.dx.len() >= BLOCK && batch.dy.len() >= BLOCK && x.slot_count() <= i32::MAX as usize);
+    let (lx, half_x, neg_half_x) =
+        (_mm512_set1_pd(domain.lx), _mm512_set1_pd(0.5 * domain.lx), _mm512_set1_pd(-0.5 * domain.lx));
+    let (ly, half_y, neg_half_y) =
+        (_mm512_set1_pd(domain.ly), _mm512_set1_pd(0.5 * domain.ly), _mm512_set1_pd(-0.5 * domain.ly));
+    let (zero, one) = (_mm512_setzero_pd(), _mm512_set1_pd(1.0));
+    let (px, py) = (x.as_ptr(), y.as_ptr());
+    let mut n = 0;
+    let mut k = 0;
+    while k < len {
+        let left = len - k;
+        let lanes: __mmask8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
+        // SAFETY (this block): masked loads read only entries k..len; the gathers read slots of
+        // the positions (the caller's promise) in the lanes loaded; the stores write 8 entries
+        // from n <= k, inside the batch by the assertions above.
+        unsafe {
+            let a = _mm256_maskz_loadu_epi32(lanes, first.as_ptr().add(k) as *const i32);
+            let b = _mm256_maskz_loadu_epi32(lanes, second.as_ptr().add(k) as *const i32);
+            let (x_a, x_b) =
+                (_mm512_mask_i32gather_pd::<8>(zero, lanes, a, px), _mm512_mask_i32gather_pd::<8>(zero, lanes, b, px));
+            let (y_a, y_b) =
+                (_mm512_mask_i32gather_pd::<8>(zero, lanes, a, py), _mm512_mask_i32gather_pd::<8>(zero, lanes, b, py));
+            let dx = image_avx512(_mm512_sub_pd(x_a, x_b), lx, half_x, neg_half_x);
+            let raw_dy = _mm512_sub_pd(y_a, y_b);
+            let dy = if domain.periodic_y { image_avx512(raw_dy, ly, half_y, neg_half_y) } else { raw_dy };
+            let r2 = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
+            let keep = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, one);
+            _mm256_storeu_si256(batch.a.as_mut_ptr().add(n) as *mut __m256i, _mm256_maskz_compress_epi32(keep, a));
+            _mm256_storeu_si256(batch.b.as_mut_ptr().add(n) as *mut __m256i, _mm256_maskz_compress_epi32(keep, b));
+            _mm512_storeu_pd(batch.dx.as_mut_ptr().add(n), _mm512_maskz_compress_pd(keep, dx));
+            _mm512_storeu_pd(batch.dy.as_mut_ptr().add(n), _mm512_maskz_compress_pd(keep, dy));
+            n += keep.count_ones() as usize;
+        }
+        k += 8;
+    }
+    n
+}
+
 /// What one worker evaluates: a segment of the pair list over the particles.
 #[derive(Clone, Copy)]
 struct Job<'a> {
@@ -595,7 +796,7 @@ type Velocities<'a> = (SharedSlice<'a, f64>, SharedSlice<'a, f64>);
 /// One worker's share of the pair pass: one segment of the list, block by block; the pairs of a
 /// block within r_c are gathered first, then evaluated `LANES` at a time.
 #[inline(always)]
-fn run_worker(worker: &mut Worker, job: Job) {
+fn run_worker<L: SlotLoops>(worker: &mut Worker, job: Job) {
     let Job { list, domain, p, vel, s } = job;
     let Worker { sums, batch } = worker;
     sums.reset(p.len(), list.window(), s.exchange.is_some());
@@ -605,12 +806,8 @@ fn run_worker(worker: &mut Worker, job: Job) {
     while start < entries.end {
         let end = (start + BLOCK).min(entries.end);
         let block = list.entries(start..end);
-        batch.len = if domain.periodic_y {
-            gather_within_cutoff::<true>(batch, block, (p.x, p.y), domain)
-        } else {
-            gather_within_cutoff::<false>(batch, block, (p.x, p.y), domain)
-        };
-        gather_pairs(batch, &p, vel, domain, s, &table);
+        batch.len = L::within_cutoff(batch, block, (p.x, p.y), domain);
+        gather_pairs::<L>(batch, &p, vel, domain, s, &table);
         for first in (0..batch.len).step_by(LANES) {
             evaluate_lanes(batch, first, s, &table);
         }
@@ -628,18 +825,41 @@ fn run_worker(worker: &mut Worker, job: Job) {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn run_worker_avx2(worker: &mut Worker, job: Job) {
-    run_worker(worker, job)
+    run_worker::<ScalarLoops>(worker, job)
 }
 
-/// [`run_worker`] with the widest instruction set the CPU offers.
+/// [`run_worker`] compiled for AVX-512: the lanes of the noise and the kernels in 512-bit
+/// registers (the fixed-point conversion and the noise's u32 -> f64 conversion as packed
+/// instructions), and the loops that read the particles at the pairs' slots as explicit
+/// gathers ([`Avx512Loops`]). The same bits as the portable build.
+///
+/// # Safety
+/// The CPU must support AVX-512 F, DQ, VL and BW ([`Instructions::Avx512`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl,avx512bw")]
+unsafe fn run_worker_avx512(worker: &mut Worker, job: Job) {
+    run_worker::<Avx512Loops>(worker, job)
+}
+
+/// [`run_worker`] in the instruction set `settings.instructions`.
 fn run_worker_dispatch(worker: &mut Worker, job: Job) {
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: AVX2 support was just detected.
-        unsafe { run_worker_avx2(worker, job) };
-        return;
+    match job.s.instructions {
+        Instructions::Portable => run_worker::<ScalarLoops>(worker, job),
+        #[cfg(target_arch = "x86_64")]
+        Instructions::Avx2 => {
+            assert!(Instructions::available().contains(&Instructions::Avx2), "the CPU lacks AVX2");
+            // SAFETY: AVX2 support was just checked.
+            unsafe { run_worker_avx2(worker, job) }
+        }
+        #[cfg(target_arch = "x86_64")]
+        Instructions::Avx512 => {
+            assert!(Instructions::available().contains(&Instructions::Avx512), "the CPU lacks AVX-512");
+            // SAFETY: AVX-512 support was just checked.
+            unsafe { run_worker_avx512(worker, job) }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        _ => run_worker::<ScalarLoops>(worker, job),
     }
-    run_worker(worker, job)
 }
 
 /// Runs the pair pass over the pairs of `list` (which must be up to date for the current

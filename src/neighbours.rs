@@ -669,7 +669,7 @@ pub struct Drift {
 /// The bounding box of the displacements (minimum image) from (`x_ref`, `y_ref`) to (`x`, `y`)
 /// [r_c], compiled for the widest vectors the CPU offers (min and max are exact, so every
 /// version and every grouping gives the same box; NaN is passed over).
-#[multiversion(targets("x86_64+avx2"))]
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2", "x86_64+avx2"))]
 fn displacement_box(x: &[f64], y: &[f64], x_ref: &[f64], y_ref: &[f64], domain: &Domain) -> Drift {
     let n = x.len();
     let (y, x_ref, y_ref) = (&y[..n], &x_ref[..n], &y_ref[..n]);
@@ -737,7 +737,7 @@ fn distance2_from(
 /// How many displacements (minimum image) from (`x_ref`, `y_ref`) to (`x`, `y`) lie at a squared
 /// distance of `limit2` [r_c^2] or more from `centre` [r_c], compiled for the widest vectors the
 /// CPU offers (counts in lanes).
-#[multiversion(targets("x86_64+avx2"))]
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2", "x86_64+avx2"))]
 fn count_beyond(
     x: &[f64],
     y: &[f64],

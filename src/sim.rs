@@ -12,6 +12,7 @@ use crate::integrate;
 use crate::interactions::{PassSettings, Workspace, brute_force_forces, pair_pass};
 use crate::neighbours::{Drift, PairList, listed_pairs_within_cutoff};
 use crate::rng::{Stream, setup_rng};
+use crate::simd::Instructions;
 use crate::state::{
     Chunk, PIECE, ParticleKind, Particles, PermuteScratch, apply_permutation, chunk_len, claim_for_writing,
 };
@@ -652,6 +653,7 @@ fn settings_for<'a>(
         body_force: [0.0; ParticleKind::COUNT],
         store_forces: true,
         exchange_across_x: config.geometry.kind == BoxKind::Periodic,
+        instructions: Instructions::widest(),
     }
 }
 
@@ -831,7 +833,7 @@ fn all_healthy(
 }
 
 /// Whether every value of both slices is finite (a loop the compiler vectorises).
-#[multiversion(targets("x86_64+avx2"))]
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2", "x86_64+avx2"))]
 fn all_finite(a: &[f64], b: &[f64]) -> bool {
     let b = &b[..a.len()];
     let mut ok = true;
@@ -844,7 +846,7 @@ fn all_finite(a: &[f64], b: &[f64]) -> bool {
 /// The tests of [`all_healthy`] on positions and velocities, without branches on the values
 /// (per-kind limits chosen by selects, all tests combined with `&`): a loop the compiler
 /// vectorises.
-#[multiversion(targets("x86_64+avx2"))]
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2", "x86_64+avx2"))]
 fn all_moving_healthy(
     x: &[f64],
     y: &[f64],
@@ -989,6 +991,47 @@ mod tests {
                     }
                     assert!(sim.pair_list().generation() > 3, "the list was rebuilt");
                 });
+            }
+        }
+    }
+
+    /// The pass gives the same forces and exchange rates, bit for bit, in every instruction set
+    /// the CPU offers: in a periodic box (equilibrium), in the channel without substrate
+    /// (poiseuille), with it (fig2), and with the bonds of a
+    /// deformable biofilm (fig7, biofilm placed on the lower wall), substrate varying along the
+    /// channel.
+    #[test]
+    fn the_pass_gives_the_same_bits_in_every_instruction_set() {
+        for name in ["equilibrium", "poiseuille", "fig2", "fig7"] {
+            let mut sim = Simulation::new(&long_channel(name)).expect("simulation");
+            if name == "fig7" {
+                assert!(sim.place_biofilm(|x, y| y < 4.0 && (10.0..20.0).contains(&x), 1.0) > 100);
+            }
+            for _ in 0..5 {
+                sim.advance();
+            }
+            // Substrate that varies along the channel, so that pairs exchange it.
+            let p = &mut sim.particles;
+            for k in 0..p.len() {
+                p.c_s[k] = (0.3 * p.x[k]).sin().abs();
+            }
+            let pass = |instructions| {
+                let mut settings = settings_for(&sim.table, &sim.config, sim.noise_stream, sim.step, sim.exchange);
+                settings.instructions = instructions;
+                let (mut p, mut rate) = (sim.particles.clone(), vec![0.0; sim.particles.len()]);
+                let (mut vx, mut vy) = (sim.pred_vx.clone(), sim.pred_vy.clone());
+                let (vel, work) = ((&mut vx[..], &mut vy[..]), &mut Workspace::default());
+                pair_pass(&sim.pairs, &sim.domain, &mut p, vel, &settings, &mut rate, work, |_, _| {}, |(), ()| ());
+                let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<u64>>();
+                (bits(&p.fx), bits(&p.fy), bits(&rate))
+            };
+            let portable = pass(Instructions::Portable);
+            assert!(portable.0.iter().any(|&f| f != 0), "{name}: forces were computed");
+            assert_eq!(portable.2.iter().any(|&c| c != 0), name.starts_with("fig"), "{name}: substrate exchanged");
+            assert_eq!(sim.domain.periodic_y, name == "equilibrium", "{name}: periodic across");
+            assert_eq!(sim.mobility.biofilm_moves, name == "fig7", "{name}: bonds between biofilm particles");
+            for &instructions in Instructions::available() {
+                assert!(pass(instructions) == portable, "{name}: {instructions:?} differs from the portable pass");
             }
         }
     }

@@ -1,5 +1,6 @@
 //! What the explicit SIMD loops share: run-time detection of AVX-512 (and of PREFETCHW, for
-//! `state::claim_for_writing`) and the minimum image in AVX-512 vectors. Every SIMD loop has a
+//! `state::claim_for_writing`), the [`Instructions`] that a kernel compiled several times runs
+//! in, and the minimum image in AVX-512 vectors. Every SIMD loop has a
 //! scalar twin with the same IEEE arithmetic, used where the CPU lacks the instructions, and a
 //! test that both give the same bits.
 
@@ -8,6 +9,46 @@
 pub fn avx512_available() -> bool {
     static AVAILABLE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *AVAILABLE.get_or_init(|| std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl"))
+}
+
+/// An instruction set that a kernel compiled several times runs in. Each is the same IEEE
+/// arithmetic in registers of another width (Rust never fuses multiply-adds), so each gives the
+/// same bits; [`Self::widest`] is the fastest.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Instructions {
+    /// What every CPU of the target has (SSE2 on x86-64).
+    Portable,
+    /// AVX2: 256-bit registers.
+    Avx2,
+    /// AVX-512 F, DQ, VL and BW: 512-bit registers, packed conversions between f64 and 64-bit
+    /// integers.
+    Avx512,
+}
+
+impl Instructions {
+    /// The widest instruction set the CPU offers.
+    pub fn widest() -> Self {
+        *Self::available().last().expect("the portable set is always there")
+    }
+
+    /// Every instruction set the CPU offers, narrowest first (checked once).
+    pub fn available() -> &'static [Self] {
+        static AVAILABLE: std::sync::OnceLock<Vec<Instructions>> = std::sync::OnceLock::new();
+        AVAILABLE.get_or_init(|| {
+            let mut sets = vec![Self::Portable];
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::is_x86_feature_detected!("avx2") {
+                    sets.push(Self::Avx2);
+                }
+                let dq_bw = std::is_x86_feature_detected!("avx512dq") && std::is_x86_feature_detected!("avx512bw");
+                if avx512_available() && dq_bw {
+                    sets.push(Self::Avx512);
+                }
+            }
+            sets
+        })
+    }
 }
 
 /// Whether the CPU has PREFETCHW (CPUID leaf 0x8000_0001, ECX bit 8; checked once).

@@ -321,6 +321,18 @@ impl<'a, T: Copy> SharedSlice<'a, T> {
         unsafe { *self.ptr.add(k) }
     }
 
+    /// The first slot, for SIMD gathers; reads through it follow the rules of [`Self::read`].
+    #[inline(always)]
+    pub fn as_ptr(&self) -> *const T {
+        self.ptr
+    }
+
+    /// Number of slots.
+    #[inline(always)]
+    pub fn slot_count(&self) -> usize {
+        self.len
+    }
+
     /// Slots `range` as a slice to read.
     ///
     /// # Safety

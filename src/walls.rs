@@ -77,7 +77,7 @@ fn wrap(x: f64, l: f64) -> f64 {
 /// dimensionless) in the fine fixed point of [`crate::fixed::to_fine`], whose sums over chunks
 /// are exact.
 #[allow(clippy::too_many_arguments)]
-#[multiversion(targets("x86_64+avx2"))]
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2", "x86_64+avx2"))]
 pub fn apply_boundaries(
     p: &mut Chunk,
     pred: (&mut [f64], &mut [f64]),
