@@ -829,9 +829,9 @@ unsafe fn run_worker_avx2(worker: &mut Worker, job: Job) {
 }
 
 /// [`run_worker`] compiled for AVX-512: the lanes of the noise and the kernels in 512-bit
-/// registers (the fixed-point conversion and the noise's u32 -> f64 conversion as packed
-/// instructions), and the loops that read the particles at the pairs' slots as explicit
-/// gathers ([`Avx512Loops`]). The same bits as the portable build.
+/// registers (the noise's u32 -> f64 conversion one instruction, where AVX2 emulates it), and
+/// the loops that read the particles at the pairs' slots as explicit gathers
+/// ([`Avx512Loops`]). The same bits as the portable build.
 ///
 /// # Safety
 /// The CPU must support AVX-512 F, DQ, VL and BW ([`Instructions::Avx512`]).

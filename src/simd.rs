@@ -20,8 +20,7 @@ pub enum Instructions {
     Portable,
     /// AVX2: 256-bit registers.
     Avx2,
-    /// AVX-512 F, DQ, VL and BW: 512-bit registers, packed conversions between f64 and 64-bit
-    /// integers.
+    /// AVX-512 F, DQ, VL and BW: 512-bit registers, mask registers, gathers and compress.
     Avx512,
 }
 
