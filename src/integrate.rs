@@ -20,7 +20,7 @@ use crate::state::Chunk;
 /// First half of a step for the particles of `p`: moves mobile particles, writes the predicted
 /// velocities v~ into `pred` [r_c / time] (slices of the chunk's length) and leaves
 /// v(t) + dt/2 f(t) in the velocity arrays. `dt` [time], `lambda` dimensionless.
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2", "x86_64+avx2"))]
+#[multiversion(targets("x86_64+avx2"))]
 pub fn predict(p: &mut Chunk, pred: (&mut [f64], &mut [f64]), mobility: Mobility, dt: f64, lambda: f64) {
     let (px, py) = pred;
     let n = p.len();
@@ -43,7 +43,7 @@ pub fn predict(p: &mut Chunk, pred: (&mut [f64], &mut [f64]), mobility: Mobility
 
 /// Second half of a step: v(t+dt) = [v(t) + dt/2 f(t)] + dt/2 f(t+dt) for the mobile particles
 /// of `p`.
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2", "x86_64+avx2"))]
+#[multiversion(targets("x86_64+avx2"))]
 pub fn correct(p: &mut Chunk, mobility: Mobility, dt: f64) {
     let n = p.len();
     let (vx, vy) = (&mut p.vx[..n], &mut p.vy[..n]);

@@ -996,10 +996,9 @@ mod tests {
     }
 
     /// The pass gives the same forces and exchange rates, bit for bit, in every instruction set
-    /// the CPU offers: in a periodic box (equilibrium), in the channel without substrate
-    /// (poiseuille), with it (fig2), and with the bonds of a
-    /// deformable biofilm (fig7, biofilm placed on the lower wall), substrate varying along the
-    /// channel.
+    /// the CPU offers: in a periodic box (equilibrium), in the channel (poiseuille), with
+    /// substrate (fig2) and with the bonds of a deformable biofilm (fig7, biofilm placed on the
+    /// lower wall); the substrate varies along the channel, so that pairs exchange it.
     #[test]
     fn the_pass_gives_the_same_bits_in_every_instruction_set() {
         for name in ["equilibrium", "poiseuille", "fig2", "fig7"] {
@@ -1010,7 +1009,6 @@ mod tests {
             for _ in 0..5 {
                 sim.advance();
             }
-            // Substrate that varies along the channel, so that pairs exchange it.
             let p = &mut sim.particles;
             for k in 0..p.len() {
                 p.c_s[k] = (0.3 * p.x[k]).sin().abs();
