@@ -400,13 +400,8 @@ fn gather_pairs<L: SlotLoops>(
         }
     }
     if s.exchange.is_some() {
-        let exchange_of = |q: u8| t.exchange[q as usize];
-        let within = (x, domain);
-        if s.exchange_across_x {
-            gather_concentrations::<true>((a, b), pair_kinds, c_s, within, exchange_of, (exchange, c_a, c_b));
-        } else {
-            gather_concentrations::<false>((a, b), pair_kinds, c_s, within, exchange_of, (exchange, c_a, c_b));
-        }
+        let pairs = ((a, b), &*pair_kinds);
+        L::concentrations(pairs, c_s, (x, domain), (&t.exchange, s.exchange_across_x), (exchange, c_a, c_b));
     }
     for k in m..padded {
         (dx[k], dy[k]) = (0.5, 0.0);
@@ -592,6 +587,18 @@ trait SlotLoops {
         vel: Velocities,
         out: (&mut [u32], &mut [u32], &mut [f64], &mut [f64]),
     );
+
+    /// For the pairs of slots (`a`, `b`) of kinds `pair_kinds`: whether each exchanges substrate
+    /// (`exchange` of its kinds and, unless `across_x`, not across the periodic x boundary) and
+    /// the concentrations c_s of both particles where it does, else 0 ([`gather_concentrations`]).
+    /// The outputs may be written past `a.len()` up to the next multiple of 8.
+    fn concentrations(
+        pairs: ((&[u32], &[u32]), &[u8]),
+        c_s: SharedSlice<f64>,
+        positions: (SharedSlice<f64>, &Domain),
+        rule: (&[bool; PAIRS_OF_KINDS], bool),
+        out: (&mut [bool], &mut [f64], &mut [f64]),
+    );
 }
 
 /// The slot loops one pair at a time (the compiler vectorises what it can).
@@ -635,6 +642,21 @@ impl SlotLoops for ScalarLoops {
             }
         }
     }
+    #[inline(always)]
+    fn concentrations(
+        (slots, pair_kinds): ((&[u32], &[u32]), &[u8]),
+        c_s: SharedSlice<f64>,
+        positions: (SharedSlice<f64>, &Domain),
+        (exchange_of, across_x): (&[bool; PAIRS_OF_KINDS], bool),
+        out: (&mut [bool], &mut [f64], &mut [f64]),
+    ) {
+        let exchange_of = |q: u8| exchange_of[q as usize];
+        if across_x {
+            gather_concentrations::<true>(slots, pair_kinds, c_s, positions, exchange_of, out);
+        } else {
+            gather_concentrations::<false>(slots, pair_kinds, c_s, positions, exchange_of, out);
+        }
+    }
 }
 
 /// The slot loops in AVX-512 vectors of 8 pairs: gathers, and compress for the filter. Only
@@ -666,6 +688,82 @@ impl SlotLoops for Avx512Loops {
         // SAFETY: used only in `run_worker_avx512`, on a CPU with AVX-512; the slots come from a
         // list built for these particles (`pair_pass` checks the count).
         unsafe { ids_and_velocities_avx512(slots, id, vel, out) }
+    }
+
+    #[inline(always)]
+    fn concentrations(
+        pairs: ((&[u32], &[u32]), &[u8]),
+        c_s: SharedSlice<f64>,
+        positions: (SharedSlice<f64>, &Domain),
+        rule: (&[bool; PAIRS_OF_KINDS], bool),
+        out: (&mut [bool], &mut [f64], &mut [f64]),
+    ) {
+        // SAFETY: as for `ids_and_velocities`.
+        unsafe { concentrations_avx512(pairs, c_s, positions, rule, out) }
+    }
+}
+
+/// [`SlotLoops::concentrations`] in AVX-512 vectors of 8 pairs: the rule of the pair's kinds read
+/// from a bit mask, positions and concentrations gathered, the same comparisons as
+/// [`gather_concentrations`].
+///
+/// # Safety
+/// The CPU must support AVX-512F, VL and BW; every slot is below the number of particles, and no
+/// thread writes the positions or concentrations at the slots during the pass.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512bw")]
+#[inline]
+unsafe fn concentrations_avx512(
+    ((a, b), pair_kinds): ((&[u32], &[u32]), &[u8]),
+    c_s: SharedSlice<f64>,
+    (x, domain): (SharedSlice<f64>, &Domain),
+    (exchange_of, across_x): (&[bool; PAIRS_OF_KINDS], bool),
+    (exchange, c_a, c_b): (&mut [bool], &mut [f64], &mut [f64]),
+) {
+    use crate::simd::image_avx512;
+    use std::arch::x86_64::*;
+    let m = a.len();
+    let whole = m.next_multiple_of(8);
+    assert!(b.len() == m && pair_kinds.len() == m);
+    assert!(exchange.len() >= whole && c_a.len() >= whole && c_b.len() >= whole);
+    assert!(c_s.slot_count() == x.slot_count() && x.slot_count() <= i32::MAX as usize);
+    // Bit q: whether a pair of kinds q exchanges.
+    let rule = exchange_of.iter().enumerate().fold(0u32, |bits, (q, &e)| bits | (u32::from(e) << q));
+    let (rule, one) = (_mm256_set1_epi32(rule as i32), _mm256_set1_epi32(1));
+    let (lx, half_x, neg_half_x) =
+        (_mm512_set1_pd(domain.lx), _mm512_set1_pd(0.5 * domain.lx), _mm512_set1_pd(-0.5 * domain.lx));
+    let zero = _mm512_setzero_pd();
+    let mut k = 0;
+    while k < m {
+        let left = m - k;
+        let lanes: __mmask8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
+        // SAFETY (this block): masked loads read entries k..m; the gathers read the slots loaded
+        // (the caller's promise); the stores write entries k..k + 8 <= `whole`, inside the
+        // outputs by the assertions.
+        unsafe {
+            let sa = _mm256_maskz_loadu_epi32(lanes, a.as_ptr().add(k) as *const i32);
+            let sb = _mm256_maskz_loadu_epi32(lanes, b.as_ptr().add(k) as *const i32);
+            let kinds =
+                _mm256_cvtepu8_epi32(_mm_maskz_loadu_epi8(u16::from(lanes), pair_kinds.as_ptr().add(k) as *const i8));
+            let allowed = _mm256_and_si256(_mm256_srlv_epi32(rule, kinds), one);
+            let mut exchanges = _mm256_mask_test_epi32_mask(lanes, allowed, allowed);
+            if !across_x {
+                let x_a = _mm512_mask_i32gather_pd::<8>(zero, lanes, sa, x.as_ptr());
+                let x_b = _mm512_mask_i32gather_pd::<8>(zero, lanes, sb, x.as_ptr());
+                let raw_dx = _mm512_sub_pd(x_a, x_b);
+                // The minimum image, as the filter took it, moved the pair.
+                let image = image_avx512(raw_dx, lx, half_x, neg_half_x);
+                exchanges &= _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(image, raw_dx);
+            }
+            let c_sa = _mm512_mask_i32gather_pd::<8>(zero, exchanges, sa, c_s.as_ptr());
+            let c_sb = _mm512_mask_i32gather_pd::<8>(zero, exchanges, sb, c_s.as_ptr());
+            _mm512_storeu_pd(c_a.as_mut_ptr().add(k), c_sa);
+            _mm512_storeu_pd(c_b.as_mut_ptr().add(k), c_sb);
+            // 0 or 1 per lane, the bytes of `bool`.
+            let flags = _mm256_cvtepi32_epi8(_mm256_maskz_mov_epi32(exchanges, one));
+            _mm_storel_epi64(exchange.as_mut_ptr().add(k) as *mut __m128i, flags);
+        }
+        k += 8;
     }
 }
 

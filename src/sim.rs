@@ -996,14 +996,25 @@ mod tests {
     }
 
     /// The pass gives the same forces and exchange rates, bit for bit, in every instruction set
-    /// the CPU offers: in a periodic box (equilibrium), in the channel (poiseuille), with
-    /// substrate (fig2) and with the bonds of a deformable biofilm (fig7, biofilm placed on the
-    /// lower wall); the substrate varies along the channel, so that pairs exchange it.
+    /// the CPU offers: in a periodic box (equilibrium) with and without substrate (exchanged
+    /// across the periodic x boundary), in the channel (poiseuille), with substrate (fig2) and
+    /// with the bonds of a deformable biofilm (fig7, biofilm placed on the lower wall); the
+    /// substrate varies along x, so that pairs exchange it.
     #[test]
     fn the_pass_gives_the_same_bits_in_every_instruction_set() {
-        for name in ["equilibrium", "poiseuille", "fig2", "fig7"] {
-            let mut sim = Simulation::new(&long_channel(name)).expect("simulation");
-            if name == "fig7" {
+        let mut box_with_substrate = long_channel("equilibrium");
+        box_with_substrate.substrate.enabled = true;
+        // (case, config, periodic across, substrate exchanged, bonds)
+        let cases = [
+            ("equilibrium", long_channel("equilibrium"), true, false, false),
+            ("box with substrate", box_with_substrate, true, true, false),
+            ("poiseuille", long_channel("poiseuille"), false, false, false),
+            ("fig2", long_channel("fig2"), false, true, false),
+            ("fig7", long_channel("fig7"), false, true, true),
+        ];
+        for (name, config, periodic, substrate, bonds) in cases {
+            let mut sim = Simulation::new(&config).expect("simulation");
+            if bonds {
                 assert!(sim.place_biofilm(|x, y| y < 4.0 && (10.0..20.0).contains(&x), 1.0) > 100);
             }
             for _ in 0..5 {
@@ -1025,9 +1036,9 @@ mod tests {
             };
             let portable = pass(Instructions::Portable);
             assert!(portable.0.iter().any(|&f| f != 0), "{name}: forces were computed");
-            assert_eq!(portable.2.iter().any(|&c| c != 0), name.starts_with("fig"), "{name}: substrate exchanged");
-            assert_eq!(sim.domain.periodic_y, name == "equilibrium", "{name}: periodic across");
-            assert_eq!(sim.mobility.biofilm_moves, name == "fig7", "{name}: bonds between biofilm particles");
+            assert_eq!(portable.2.iter().any(|&c| c != 0), substrate, "{name}: substrate exchanged");
+            assert_eq!(sim.domain.periodic_y, periodic, "{name}: periodic across");
+            assert_eq!(sim.mobility.biofilm_moves, bonds, "{name}: bonds between biofilm particles");
             for &instructions in Instructions::available() {
                 assert!(pass(instructions) == portable, "{name}: {instructions:?} differs from the portable pass");
             }
