@@ -720,7 +720,7 @@ unsafe fn concentrations_avx512(
     (exchange_of, across_x): (&[bool; PAIRS_OF_KINDS], bool),
     (exchange, c_a, c_b): (&mut [bool], &mut [f64], &mut [f64]),
 ) {
-    use crate::simd::image_avx512;
+    use crate::simd::{for_each_slot_vector, image_avx512};
     use std::arch::x86_64::*;
     let m = a.len();
     let whole = m.next_multiple_of(8);
@@ -733,16 +733,11 @@ unsafe fn concentrations_avx512(
     let (lx, half_x, neg_half_x) =
         (_mm512_set1_pd(domain.lx), _mm512_set1_pd(0.5 * domain.lx), _mm512_set1_pd(-0.5 * domain.lx));
     let zero = _mm512_setzero_pd();
-    let mut k = 0;
-    while k < m {
-        let left = m - k;
-        let lanes: __mmask8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
-        // SAFETY (this block): masked loads read entries k..m; the gathers read the slots loaded
-        // (the caller's promise); the stores write entries k..k + 8 <= `whole`, inside the
+    for_each_slot_vector(a, b, |k, lanes, sa, sb| {
+        // SAFETY (this block): the masked load reads entries k..m; the gathers read the slots
+        // loaded (the caller's promise); the stores write entries k..k + 8 <= `whole`, inside the
         // outputs by the assertions.
         unsafe {
-            let sa = _mm256_maskz_loadu_epi32(lanes, a.as_ptr().add(k) as *const i32);
-            let sb = _mm256_maskz_loadu_epi32(lanes, b.as_ptr().add(k) as *const i32);
             let kinds =
                 _mm256_cvtepu8_epi32(_mm_maskz_loadu_epi8(u16::from(lanes), pair_kinds.as_ptr().add(k) as *const i8));
             let allowed = _mm256_and_si256(_mm256_srlv_epi32(rule, kinds), one);
@@ -763,8 +758,7 @@ unsafe fn concentrations_avx512(
             let flags = _mm256_cvtepi32_epi8(_mm256_maskz_mov_epi32(exchanges, one));
             _mm_storel_epi64(exchange.as_mut_ptr().add(k) as *mut __m128i, flags);
         }
-        k += 8;
-    }
+    });
 }
 
 /// [`SlotLoops::ids_and_velocities`] in AVX-512 vectors of 8 pairs: ids and velocities gathered,
@@ -782,6 +776,7 @@ unsafe fn ids_and_velocities_avx512(
     (vx, vy): Velocities,
     (lo, hi, dvx, dvy): (&mut [u32], &mut [u32], &mut [f64], &mut [f64]),
 ) {
+    use crate::simd::for_each_slot_vector;
     use std::arch::x86_64::*;
     let m = a.len();
     let whole = m.next_multiple_of(8);
@@ -789,16 +784,10 @@ unsafe fn ids_and_velocities_avx512(
     let n = id.len();
     assert!(vx.slot_count() == n && vy.slot_count() == n && n <= i32::MAX as usize);
     let (zero, zero_ids) = (_mm512_setzero_pd(), _mm256_setzero_si256());
-    let mut k = 0;
-    while k < m {
-        let left = m - k;
-        let lanes: __mmask8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
-        // SAFETY (this block): masked loads read entries k..m of the slots; the gathers read the
-        // slots loaded, below n (the caller's promise); the stores write entries k..k + 8 <=
-        // `whole`, inside the outputs by the assertion.
+    for_each_slot_vector(a, b, |k, lanes, sa, sb| {
+        // SAFETY (this block): the gathers read the slots loaded, below n (the caller's promise);
+        // the stores write entries k..k + 8 <= `whole`, inside the outputs by the assertion.
         unsafe {
-            let sa = _mm256_maskz_loadu_epi32(lanes, a.as_ptr().add(k) as *const i32);
-            let sb = _mm256_maskz_loadu_epi32(lanes, b.as_ptr().add(k) as *const i32);
             let id_a = _mm256_mmask_i32gather_epi32::<4>(zero_ids, lanes, sa, id.as_ptr() as *const i32);
             let id_b = _mm256_mmask_i32gather_epi32::<4>(zero_ids, lanes, sb, id.as_ptr() as *const i32);
             let vx_a = _mm512_mask_i32gather_pd::<8>(zero, lanes, sa, vx.as_ptr());
@@ -810,8 +799,7 @@ unsafe fn ids_and_velocities_avx512(
             _mm512_storeu_pd(dvx.as_mut_ptr().add(k), _mm512_sub_pd(vx_a, vx_b));
             _mm512_storeu_pd(dvy.as_mut_ptr().add(k), _mm512_sub_pd(vy_a, vy_b));
         }
-        k += 8;
-    }
+    });
 }
 
 /// [`gather_within_cutoff`] in AVX-512 vectors of 8 listed pairs, with the same arithmetic (so
@@ -831,7 +819,7 @@ unsafe fn within_cutoff_avx512(
     (x, y): (SharedSlice<f64>, SharedSlice<f64>),
     domain: &Domain,
 ) -> usize {
-    use crate::simd::image_avx512;
+    use crate::simd::{for_each_slot_vector, image_avx512};
     use std::arch::x86_64::*;
     let [first, second] = entries;
     let len = first.len();
@@ -847,16 +835,11 @@ unsafe fn within_cutoff_avx512(
     let (zero, one) = (_mm512_setzero_pd(), _mm512_set1_pd(1.0));
     let (px, py) = (x.as_ptr(), y.as_ptr());
     let mut n = 0;
-    let mut k = 0;
-    while k < len {
-        let left = len - k;
-        let lanes: __mmask8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
-        // SAFETY (this block): masked loads read only entries k..len; the gathers read slots of
-        // the positions (the caller's promise) in the lanes loaded; the stores write 8 entries
-        // from n <= k, inside the batch by the assertions above.
+    for_each_slot_vector(first, second, |_, lanes, a, b| {
+        // SAFETY (this block): the gathers read slots of the positions (the caller's promise) in
+        // the lanes loaded; the stores write 8 entries from n <= k, inside the batch by the
+        // assertions above.
         unsafe {
-            let a = _mm256_maskz_loadu_epi32(lanes, first.as_ptr().add(k) as *const i32);
-            let b = _mm256_maskz_loadu_epi32(lanes, second.as_ptr().add(k) as *const i32);
             let (x_a, x_b) =
                 (_mm512_mask_i32gather_pd::<8>(zero, lanes, a, px), _mm512_mask_i32gather_pd::<8>(zero, lanes, b, px));
             let (y_a, y_b) =
@@ -872,8 +855,7 @@ unsafe fn within_cutoff_avx512(
             _mm512_storeu_pd(batch.dy.as_mut_ptr().add(n), _mm512_maskz_compress_pd(keep, dy));
             n += keep.count_ones() as usize;
         }
-        k += 8;
-    }
+    });
     n
 }
 

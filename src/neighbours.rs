@@ -137,7 +137,7 @@ unsafe fn candidates_avx512(
     let mut j = js.start;
     while j < js.end {
         let left = js.end - j;
-        let lanes: __mmask8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
+        let lanes: __mmask8 = crate::simd::lanes_left(left);
         // SAFETY (this block): masked loads read only lanes j..js.end, inside the slices; the
         // stores write 8 entries from n, inside `first`/`second` by the assertion above.
         unsafe {

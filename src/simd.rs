@@ -67,6 +67,44 @@ pub fn avx512_available() -> bool {
     false
 }
 
+/// The mask of the first min(`left`, 8) of 8 lanes: those of a group of 8 entries from an index
+/// with `left` entries to the end.
+#[inline(always)]
+pub fn lanes_left(left: usize) -> u8 {
+    if left >= 8 { 0xff } else { (1u8 << left) - 1 }
+}
+
+/// Calls `body(k, lanes, slots_a, slots_b)` for each group of 8 entries, k = 0, 8, 16, ..., of
+/// the slot arrays `a` and `b` (of equal length): `lanes` marks the entries inside the arrays
+/// ([`lanes_left`]), and the vectors hold their slots (0 in the lanes past the end).
+///
+/// # Safety
+/// The CPU must support AVX-512F and AVX-512VL.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl")]
+#[inline]
+pub fn for_each_slot_vector(
+    a: &[u32],
+    b: &[u32],
+    mut body: impl FnMut(usize, std::arch::x86_64::__mmask8, std::arch::x86_64::__m256i, std::arch::x86_64::__m256i),
+) {
+    use std::arch::x86_64::*;
+    assert_eq!(a.len(), b.len(), "two slot arrays of one length");
+    let mut k = 0;
+    while k < a.len() {
+        let lanes = lanes_left(a.len() - k);
+        // SAFETY: the masked loads read entries k..len only.
+        let (slots_a, slots_b) = unsafe {
+            (
+                _mm256_maskz_loadu_epi32(lanes, a.as_ptr().add(k) as *const i32),
+                _mm256_maskz_loadu_epi32(lanes, b.as_ptr().add(k) as *const i32),
+            )
+        };
+        body(k, lanes, slots_a, slots_b);
+        k += 8;
+    }
+}
+
 /// Minimum image of a separation in a period `l` [r_c], per lane; `half` = l / 2 and `neg_half`
 /// = -l / 2 (precomputed). The arithmetic of [`crate::cells::Domain::image_x`]: d - l where
 /// d > l / 2, d + l where d < -l / 2, else d.
