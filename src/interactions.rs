@@ -5,12 +5,14 @@
 //! is evaluated in canonical orientation (smaller id first); and per-particle sums are kept in
 //! 64-bit fixed point (2^-40 resolution), whose addition is exact and so independent of the order
 //! in which pairs arrive. Threads each fill their own buffers over a contiguous share of the
-//! pair list (over the window of slots that share touches) and the buffers are added; the result
+//! pair list (over the window of slots that share touches; two threads share out the blocks of
+//! two segments as they go, so the shares vary from pass to pass) and the buffers are added; the result
 //! is bit-identical for any thread count and storage order, and the pair forces and exchanges
 //! cancel exactly (total momentum and substrate are conserved by the
 //! pair terms to the last bit of the fixed-point sum).
 
 use std::ops::Range;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crossbeam_utils::CachePadded;
 
@@ -18,7 +20,7 @@ use crate::bonds::{Bond, bond_force};
 use crate::cells::{Domain, min_image};
 use crate::fixed::{FIXED_SCALE, to_fixed_lanes};
 use crate::forces::{PairCoefficients, PairTable, dpd_pair};
-use crate::neighbours::{PairList, Segment};
+use crate::neighbours::{BLOCK, PairList, Segment};
 use crate::rng::{LANES, Stream, pair_words, pair_words_lanes, unit_variance};
 use crate::simd::Instructions;
 use crate::state::{Chunk, PIECE, ParticleKind, Particles, SharedParticles, SharedSlice, chunk_len, claim_for_writing};
@@ -29,11 +31,6 @@ use crate::team::{Handoff, MAX_THREADS, runs_together};
 const WORD_FORCE: usize = 0;
 /// Word of the pair's Philox block used for the fluctuating exchange of Eq. (19).
 const WORD_SUBSTRATE: usize = 1;
-
-/// Listed pairs examined per block: the block's pairs within r_c are gathered into a short
-/// buffer (some tens of kilobytes, which stays in the core's caches) and then handed to the
-/// kernels `LANES` at a time.
-const BLOCK: usize = 512;
 
 /// The pairs within r_c of one block of the list, in canonical orientation, as lane-ready
 /// arrays, with what the kernels need of each pair and their fixed-point results. Entries `..len`
@@ -115,7 +112,7 @@ fn lanes<T: Copy>(v: &[T], first: usize) -> &[T; LANES] {
 /// what the last one left.
 #[derive(Clone, Debug, Default)]
 struct WorkerSums {
-    /// Slots its segment touches in this pass.
+    /// Slots its blocks touch in this pass.
     window: Range<usize>,
     fx: Vec<i64>,
     fy: Vec<i64>,
@@ -134,12 +131,14 @@ struct WorkerSums {
 struct Worker {
     sums: WorkerSums,
     batch: Batch,
+    /// Blocks of its duo that the first worker of the duo took in the last pass.
+    front: usize,
 }
 
 impl WorkerSums {
-    /// Makes every sum 0 for a pass over `n` particles whose segment touches `window`: only
-    /// what the last pass left is cleared.
-    fn reset(&mut self, n: usize, window: Range<usize>, substrate: bool) {
+    /// Makes every sum 0 for a pass over `n` particles: only what the last pass left is
+    /// cleared. The window is empty until blocks widen it ([`Self::widen`]).
+    fn reset(&mut self, n: usize, substrate: bool) {
         if self.fx.len() != n || self.fy.len() != n {
             (self.fx, self.fy) = (vec![0; n], vec![0; n]);
         } else {
@@ -148,7 +147,7 @@ impl WorkerSums {
                 self.fy[part].fill(0);
             }
         }
-        self.dirty = [window.clone(), 0..0];
+        self.dirty = [0..0, 0..0];
         if substrate {
             if self.dc.len() != n {
                 self.dc = vec![0; n];
@@ -157,9 +156,18 @@ impl WorkerSums {
                     self.dc[part].fill(0);
                 }
             }
-            self.dirty_dc = [window.clone(), 0..0];
+            self.dirty_dc = [0..0, 0..0];
         }
-        self.window = window;
+        self.window = 0..0;
+    }
+
+    /// Widens the window to hold `slots` too, before a block that touches them is scattered.
+    fn widen(&mut self, slots: Range<usize>, substrate: bool) {
+        self.window = hull(&self.window, &slots);
+        self.dirty = [self.window.clone(), 0..0];
+        if substrate {
+            self.dirty_dc = self.dirty.clone();
+        }
     }
 
     /// The adding-up has set the sums of `cleared` back to 0 (and the exchange sums too, with
@@ -196,6 +204,15 @@ impl<'a> SharedSums<'a> {
     /// The slots of the window within `slots`.
     fn within(&self, slots: &Range<usize>) -> Range<usize> {
         overlap(&(self.window.0..self.window.1), slots)
+    }
+}
+
+/// The smallest range that holds both (either may be empty).
+fn hull(a: &Range<usize>, b: &Range<usize>) -> Range<usize> {
+    match (a.is_empty(), b.is_empty()) {
+        (true, _) => b.clone(),
+        (_, true) => a.clone(),
+        _ => a.start.min(b.start)..a.end.max(b.end),
     }
 }
 
@@ -859,10 +876,107 @@ unsafe fn within_cutoff_avx512(
     n
 }
 
-/// What one worker evaluates: a segment of the pair list over the particles.
+/// The blocks of the list that two workers share out: those of two adjacent segments (one, for
+/// a worker without a partner), in cell order. The first worker takes blocks from the front,
+/// the second from the back, a group of blocks at a time ([`Share::group`]), each group claimed
+/// with one atomic increment of the count of groups taken, until they meet. So a thread whose
+/// core runs faster takes more of the pairs (on a shared host one core may run a third slower
+/// than the other for seconds), and each worker's blocks stay contiguous in cell order, which
+/// keeps its window of slots narrow. Which worker evaluates a pair does not change a bit: the
+/// sums are exact.
+#[derive(Clone, Copy)]
+struct Duo<'a> {
+    /// The first worker's segment, then the second's (if any).
+    segments: &'a [Segment],
+    /// Groups of blocks claimed so far by either worker (may run past the count).
+    taken: &'a AtomicUsize,
+}
+
+impl<'a> Duo<'a> {
+    /// The duo of worker `k` among the workers of `segments` (one per segment): workers 2m
+    /// and 2m + 1 share the blocks of segments 2m and 2m + 1.
+    fn of(k: usize, segments: &'a [Segment], taken: &'a [CachePadded<AtomicUsize>]) -> Duo<'a> {
+        let first = k / 2 * 2;
+        Duo { segments: &segments[first..(first + 2).min(segments.len())], taken: &taken[k / 2] }
+    }
+
+    fn block_count(&self) -> usize {
+        self.segments.iter().map(Segment::block_count).sum()
+    }
+
+    /// Block `b` of the duo: its segment and the block's index there.
+    fn block(&self, b: usize) -> (&'a Segment, usize) {
+        let in_first = self.segments[0].block_count();
+        if b < in_first { (&self.segments[0], b) } else { (&self.segments[1], b - in_first) }
+    }
+
+    /// The smallest range of slots that the pairs of `blocks` touch.
+    fn window(&self, blocks: Range<usize>) -> Range<usize> {
+        blocks.map(|b| self.block(b)).fold(0..0, |w, (segment, b)| hull(&w, &segment.block_window(b)))
+    }
+
+    /// The slots that any block of the duo may touch: what a worker of the duo may write,
+    /// before the blocks are shared out.
+    fn reach(&self) -> Range<usize> {
+        self.segments.iter().fold(0..0, |w, segment| hull(&w, &segment.window()))
+    }
+}
+
+/// What a worker's thread knows once its pass is done, when every block of its duo is taken.
+#[derive(Clone, Debug, Default)]
+struct Meet {
+    /// The other worker of the duo, if any, and its window (that worker may still be at work).
+    partner: Option<(usize, Range<usize>)>,
+    /// Blocks the first worker of the duo took, of `count`.
+    front: usize,
+    count: usize,
+}
+
+/// A worker's side of its duo.
+#[derive(Clone, Copy)]
+struct Share<'a> {
+    duo: Duo<'a>,
+    /// Whether the worker takes the blocks from the back (the second of the duo).
+    from_back: bool,
+}
+
+impl Share<'_> {
+    /// Blocks per claim: one in short lists, so that the workers meet within a block of each
+    /// other; up to 16 in long ones, whose groups each worker reads forward (a worker that
+    /// stepped back block by block through memory would defeat the prefetchers).
+    fn group(&self) -> usize {
+        (self.duo.block_count() / 512).clamp(1, 16)
+    }
+
+    /// The blocks of the next group for a worker that has taken `mine` groups, if any is left.
+    fn claim(&self, mine: usize) -> Option<Range<usize>> {
+        let (count, group) = (self.duo.block_count(), self.group());
+        let groups = count.div_ceil(group);
+        (self.duo.taken.fetch_add(1, Ordering::Relaxed) < groups).then(|| {
+            let g = if self.from_back { groups - 1 - mine } else { mine };
+            g * group..((g + 1) * group).min(count)
+        })
+    }
+
+    /// The blocks the first worker took, once every group is taken and this one took `mine`.
+    fn front_blocks(&self, mine: usize) -> usize {
+        let (count, group) = (self.duo.block_count(), self.group());
+        let front = if self.from_back { count.div_ceil(group) - mine } else { mine };
+        (front * group).min(count)
+    }
+
+    /// The other worker's blocks, once every group is taken and this one took `mine`.
+    fn partners_blocks(&self, mine: usize) -> Range<usize> {
+        let front = self.front_blocks(mine);
+        if self.from_back { 0..front } else { front..self.duo.block_count() }
+    }
+}
+
+/// What one worker evaluates: its share of the blocks of its duo's segments of the pair list
+/// over the particles.
 #[derive(Clone, Copy)]
 struct Job<'a> {
-    list: &'a Segment,
+    share: Share<'a>,
     domain: &'a Domain,
     p: SharedParticles<'a>,
     /// Velocities for the dissipative force (the integrator's predicted ones) [r_c / time].
@@ -873,27 +987,31 @@ struct Job<'a> {
 /// The predicted velocities (x, y) as the threads of the pass share them [r_c / time].
 type Velocities<'a> = (SharedSlice<'a, f64>, SharedSlice<'a, f64>);
 
-/// One worker's share of the pair pass: one segment of the list, block by block; the pairs of a
-/// block within r_c are gathered first, then evaluated `LANES` at a time.
+/// One worker's share of the pair pass: the blocks it claims of its duo's segments, one by one;
+/// the pairs of a block within r_c are gathered first, then evaluated `LANES` at a time.
+/// Returns the number of groups of blocks it took.
 #[inline(always)]
-fn run_worker<L: SlotLoops>(worker: &mut Worker, job: Job) {
-    let Job { list, domain, p, vel, s } = job;
-    let Worker { sums, batch } = worker;
-    sums.reset(p.len(), list.window(), s.exchange.is_some());
+fn run_worker<L: SlotLoops>(worker: &mut Worker, job: Job) -> usize {
+    let Job { share, domain, p, vel, s } = job;
+    let Worker { sums, batch, .. } = worker;
+    let substrate = s.exchange.is_some();
+    sums.reset(p.len(), substrate);
     let table = LaneTable::new(s);
-    let entries = 0..list.len();
-    let mut start = entries.start;
-    while start < entries.end {
-        let end = (start + BLOCK).min(entries.end);
-        let block = list.entries(start..end);
-        batch.len = L::within_cutoff(batch, block, (p.x, p.y), domain);
-        gather_pairs::<L>(batch, &p, vel, domain, s, &table);
-        for first in (0..batch.len).step_by(LANES) {
-            evaluate_lanes(batch, first, s, &table);
+    let mut mine = 0;
+    while let Some(blocks) = share.claim(mine) {
+        mine += 1;
+        for b in blocks {
+            let (segment, b) = share.duo.block(b);
+            sums.widen(segment.block_window(b), substrate);
+            batch.len = L::within_cutoff(batch, segment.entries(segment.block(b)), (p.x, p.y), domain);
+            gather_pairs::<L>(batch, &p, vel, domain, s, &table);
+            for first in (0..batch.len).step_by(LANES) {
+                evaluate_lanes(batch, first, s, &table);
+            }
+            scatter_sums(sums, batch, substrate);
         }
-        scatter_sums(sums, batch, s.exchange.is_some());
-        start = end;
     }
+    mine
 }
 
 /// [`run_worker`] compiled for AVX2, so that the lanes of the noise evaluate in 256-bit
@@ -904,7 +1022,7 @@ fn run_worker<L: SlotLoops>(worker: &mut Worker, job: Job) {
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn run_worker_avx2(worker: &mut Worker, job: Job) {
+unsafe fn run_worker_avx2(worker: &mut Worker, job: Job) -> usize {
     run_worker::<ScalarLoops>(worker, job)
 }
 
@@ -917,12 +1035,12 @@ unsafe fn run_worker_avx2(worker: &mut Worker, job: Job) {
 /// The CPU must support AVX-512 F, DQ, VL and BW ([`Instructions::Avx512`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl,avx512bw")]
-unsafe fn run_worker_avx512(worker: &mut Worker, job: Job) {
+unsafe fn run_worker_avx512(worker: &mut Worker, job: Job) -> usize {
     run_worker::<Avx512Loops>(worker, job)
 }
 
 /// [`run_worker`] in the instruction set `settings.instructions`.
-fn run_worker_dispatch(worker: &mut Worker, job: Job) {
+fn run_worker_dispatch(worker: &mut Worker, job: Job) -> usize {
     match job.s.instructions {
         Instructions::Portable => run_worker::<ScalarLoops>(worker, job),
         #[cfg(target_arch = "x86_64")]
@@ -948,7 +1066,8 @@ fn run_worker_dispatch(worker: &mut Worker, job: Job) {
 /// into a buffer of each piece that `finish` sees as the piece's forces) (velocities for the
 /// dissipative force are `vel`, the predicted velocities of the integrator [r_c / time]) and,
 /// when substrate is exchanged, the exchange rate into `rate` [1 / time]. One worker per segment
-/// of the list, in parallel. Then, per chunk of particles in parallel and piece by piece, the
+/// of the list, in parallel; workers 2m and 2m + 1 share out the blocks of their two segments as
+/// they go ([`Duo`]). Then, per chunk of particles in parallel and piece by piece, the
 /// sums and `finish` on the piece and its predicted velocities (the integrator's second half in a
 /// time step, possibly the first half of the next; nothing otherwise), whose results are combined
 /// with `combine` in slot order from `R::default()`: exact combinations give results independent
@@ -957,9 +1076,10 @@ fn run_worker_dispatch(worker: &mut Worker, job: Job) {
 /// When the workers and chunks run together on a team ([`runs_together`]), each thread goes on
 /// from its worker to its chunk in the same phase: first the slots that no other worker's window
 /// holds (no other thread reads them or adds to them), then, once those workers have handed over
-/// their sums ([`Handoff`]), the rest. A thread that finishes its share of the pairs early so
-/// works on instead of waiting for the slowest, and a step has one parallel phase fewer.
-/// Otherwise the workers run in one phase and the chunks in the next.
+/// their sums ([`Handoff`]), the rest. A duo's two chunks are then split as its blocks were
+/// ([`chunk_slots`]): a faster thread takes more pairs and more particles, and a step has one
+/// parallel phase fewer. Otherwise the workers run in one phase and the chunks (`len` slots
+/// each) in the next.
 #[allow(clippy::too_many_arguments)]
 pub fn pair_pass<R: Send + Default>(
     list: &PairList,
@@ -983,6 +1103,10 @@ pub fn pair_pass<R: Send + Default>(
     assert!(workers.len() <= MAX_THREADS, "at most one worker per thread of a team");
     let len = chunk_len(n);
     let chunks = n.div_ceil(len);
+    // On a team where the workers and chunks are one per thread, each duo's two chunks are split
+    // as its blocks were ([`chunk_slots`]).
+    let split = runs_together(segments.len().max(chunks)) && chunks == segments.len();
+    let chunk_of = |k: usize, front: usize, count: usize| chunk_slots(k, n, len, split.then_some((front, count)));
     total.resize(chunks * PIECE, 0);
     forces.resize(chunks * 2 * PIECE, 0.0);
     let p = SharedParticles::new(p);
@@ -992,26 +1116,50 @@ pub fn pair_pass<R: Send + Default>(
     // (Each in its own cache line: the worker writes it once, the others poll it.)
     let handoffs: [CachePadded<Handoff<SharedSums>>; MAX_THREADS] = std::array::from_fn(|_| CachePadded::default());
     let handoffs = &handoffs[..workers.len()];
-    let pass = |k: usize, worker| {
+    // The blocks taken by the two workers of each duo.
+    let taken: [CachePadded<AtomicUsize>; MAX_THREADS.div_ceil(2)] = std::array::from_fn(|_| CachePadded::default());
+    let share = |k: usize| Share { duo: Duo::of(k, segments, &taken), from_back: k % 2 == 1 };
+    // Worker k's pass; then, since every block of its duo is taken, how they were shared out.
+    let pass = |k: usize, worker| -> Meet {
         // Not `worker: &mut Worker` above, which would make the closure accept references of any
         // lifetime, too short to hand over.
         let worker: &mut Worker = worker;
         let promise = handoffs[k].promise();
-        run_worker_dispatch(worker, Job { list: &segments[k], domain, p, vel, s: settings });
+        let share = share(k);
+        let mine = run_worker_dispatch(worker, Job { share, domain, p, vel, s: settings });
         promise.keep(SharedSums::of(&mut worker.sums));
+        worker.front = share.front_blocks(mine);
+        let partner = k ^ 1;
+        Meet {
+            partner: (partner < handoffs.len()).then(|| (partner, share.duo.window(share.partners_blocks(mine)))),
+            front: worker.front,
+            count: share.duo.block_count(),
+        }
     };
     // The sums of chunk k's slots added up, plus the body force, then `finish` on each piece
     // while its forces are in this core's cache. The chunk sets the sums of worker k (the same
     // thread's, in the same cache) back to 0 as it reads them, so that the next pass need not
     // clear them again.
-    let add_up = |k: usize, (total, forces): (&mut [i64], &mut [f64])| -> R {
-        let chunk = k * len..((k + 1) * len).min(n);
+    // `meet`: what this thread knows of the pass: `None` once every pass is done, else what its
+    // own worker's pass found (see `pass`; nothing for a thread without a worker).
+    let add_up = |k: usize, (total, forces): (&mut [i64], &mut [f64]), meet: Option<Meet>| -> R {
+        let chunk = meet.as_ref().map_or_else(|| chunk_of(k, 0, 0), |m| chunk_of(k, m.front, m.count));
+        // The slots worker j may have written: its window where known, else every slot its duo
+        // may touch.
+        let reach = |j: usize| match &meet {
+            None => {
+                let window = handoffs[j].wait().window;
+                window.0..window.1
+            }
+            Some(Meet { partner: Some((partner, window)), .. }) if *partner == j => window.clone(),
+            Some(_) => share(j).duo.reach(),
+        };
         // The other workers whose windows reach into the chunk.
-        let others = || (0..handoffs.len()).filter(|&j| j != k && !overlap(&segments[j].window(), &chunk).is_empty());
+        let others = || (0..handoffs.len()).filter(|&j| j != k && !overlap(&reach(j), &chunk).is_empty());
         // The slots of the chunk in their windows: one range, which may hold some slots that no
         // window holds.
         let shared = others()
-            .map(|j| overlap(&segments[j].window(), &chunk))
+            .map(|j| overlap(&reach(j), &chunk))
             .reduce(|a, b| a.start.min(b.start)..a.end.max(b.end))
             .unwrap_or(chunk.end..chunk.end);
         let mut sums = [None; MAX_THREADS];
@@ -1078,21 +1226,39 @@ pub fn pair_pass<R: Send + Default>(
         let buffers = buffers.map(Some).chain(std::iter::repeat_with(|| None));
         let items = (0..items).zip(workers).zip(buffers);
         let both = |((k, worker), buffers): ((usize, Option<_>), Option<_>)| {
-            if let Some(worker) = worker {
-                pass(k, worker);
-            }
-            buffers.map_or_else(R::default, |b| add_up(k, b))
+            let meet = worker.map(|worker| pass(k, worker)).unwrap_or_default();
+            buffers.map_or_else(R::default, |b| add_up(k, b, Some(meet)))
         };
         crate::team::map_reduce(items, both, R::default, &combine)
     } else {
-        crate::team::for_each(workers.iter_mut().enumerate(), |(k, worker)| pass(k, worker));
-        crate::team::map_reduce(buffers.enumerate(), |(k, b)| add_up(k, b), R::default, &combine)
+        crate::team::for_each(workers.iter_mut().enumerate(), |(k, worker)| {
+            pass(k, worker);
+        });
+        crate::team::map_reduce(buffers.enumerate(), |(k, b)| add_up(k, b, None), R::default, &combine)
     };
     // What the chunks set back to 0: worker k's sums within chunk k.
     for (k, w) in workers.iter_mut().enumerate() {
-        w.sums.cleared((k * len).min(n)..((k + 1) * len).min(n), substrate);
+        w.sums.cleared(chunk_of(k, w.front, Duo::of(k, segments, &taken).block_count()), substrate);
     }
     result
+}
+
+/// The slots of chunk `k` of `n` particles in chunks of `len`: `len` each or, with `split`
+/// (`front` of `count` blocks taken by the first worker of the chunk's duo), the duo's two
+/// chunks split in proportion to the blocks each worker took, at a multiple of 8 slots (a cache
+/// line of f64), so that a faster thread also adds up and finishes more particles. A chunk
+/// without a partner, or a duo without blocks, keeps its `len` slots.
+fn chunk_slots(k: usize, n: usize, len: usize, split: Option<(usize, usize)>) -> Range<usize> {
+    let fixed = (k * len).min(n)..((k + 1) * len).min(n);
+    let first = k / 2 * 2;
+    match split {
+        Some((front, count)) if count > 0 && (first + 1) * len < n => {
+            let span = first * len..((first + 2) * len).min(n);
+            let at = ((span.start + span.len() * front / count) / 8 * 8).clamp(span.start, span.end);
+            if k == first { span.start..at } else { at..span.end }
+        }
+        _ => fixed,
+    }
 }
 
 /// The sum over the workers' `sums` of their fixed-point sums `pick` for `slots` into `total`
@@ -1162,4 +1328,112 @@ pub fn brute_force_forces(
         }
     }
     (fx, fy)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use std::time::Duration;
+
+    /// The pair list of random points at density 4 in a periodic box `lx` x `ly`, built on two
+    /// threads (two segments).
+    fn list_of_two_segments(lx: f64, ly: f64) -> (PairList, Vec<u32>) {
+        let domain = Domain { lx, y0: 0.0, ly, periodic_y: true };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let n = (4.0 * lx * ly) as usize;
+        let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * lx).collect();
+        let y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * ly).collect();
+        let id: Vec<u32> = (0..n as u32).collect();
+        let kind = vec![ParticleKind::Fluid; n];
+        let mut list = PairList::new(&domain, 0.3);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool");
+        pool.install(|| list.update(&x, &y, &id, &kind, &domain));
+        assert_eq!(list.segments().len(), 2, "one segment per thread");
+        (list, id)
+    }
+
+    /// The two workers of a duo claim every block of both segments once: the first worker the
+    /// blocks before the meeting point, the second those after it, each side computes the same
+    /// meeting point and the other's blocks, and a worker slowed down takes fewer blocks. Each
+    /// block's window holds the slots of its pairs, and the smallest and largest of them. In a
+    /// short list (one block per claim) and a long one (groups of blocks).
+    #[test]
+    fn the_workers_of_a_duo_take_every_block_once_and_meet() {
+        for (lx, ly, group) in [(40.0, 20.0, 1), (160.0, 80.0, 2)] {
+            let (list, _) = list_of_two_segments(lx, ly);
+            let segments = list.segments();
+            for slow in [None, Some(false), Some(true)] {
+                let taken: [CachePadded<AtomicUsize>; 1] = Default::default();
+                let duo = Duo::of(0, segments, &taken);
+                assert_eq!(duo.segments.len(), 2);
+                let count = duo.block_count();
+                let claims = |from_back: bool| {
+                    let share = Share { duo, from_back };
+                    assert_eq!(share.group(), group, "{lx} x {ly}");
+                    let (mut mine, mut blocks) = (0, Vec::new());
+                    while let Some(group) = share.claim(mine) {
+                        mine += 1;
+                        blocks.extend(group);
+                        if slow == Some(from_back) {
+                            std::thread::sleep(Duration::from_millis(2));
+                        }
+                    }
+                    (share, mine, blocks)
+                };
+                let ((front, front_mine, front_blocks), (back, back_mine, mut back_blocks)) =
+                    std::thread::scope(|scope| {
+                        let first = scope.spawn(|| claims(false));
+                        let second = scope.spawn(|| claims(true));
+                        (first.join().expect("front"), second.join().expect("back"))
+                    });
+                back_blocks.sort_unstable();
+                let meet = front.front_blocks(front_mine);
+                assert_eq!(back.front_blocks(back_mine), meet, "both sides see one meeting point");
+                assert_eq!(front_blocks, (0..meet).collect::<Vec<_>>());
+                assert_eq!(back_blocks, (meet..count).collect::<Vec<_>>());
+                assert_eq!(front.partners_blocks(front_mine), meet..count);
+                assert_eq!(back.partners_blocks(back_mine), 0..meet);
+                match slow {
+                    Some(false) => assert!(meet < count / 2, "the slow first worker took {meet} of {count}"),
+                    Some(true) => assert!(meet > count / 2, "the slow second worker took {} of {count}", count - meet),
+                    None => {}
+                }
+            }
+            // Block windows: tight around the slots of the block's pairs.
+            let taken: [CachePadded<AtomicUsize>; 1] = Default::default();
+            let duo = Duo::of(1, segments, &taken);
+            for b in 0..duo.block_count() {
+                let (segment, k) = duo.block(b);
+                let [first, second] = segment.entries(segment.block(k));
+                let lo = first.iter().chain(second).min().copied().expect("a full block") as usize;
+                let hi = first.iter().chain(second).max().copied().expect("a full block") as usize;
+                assert_eq!(duo.window(b..b + 1), lo..hi + 1, "block {b}");
+            }
+            assert_eq!(duo.window(0..duo.block_count()), duo.reach());
+        }
+    }
+
+    /// A duo's two chunks cover its span without overlap, split at a multiple of 8 slots that
+    /// moves with the first worker's share of the blocks; without a split, or without blocks,
+    /// or for a chunk without a partner, each chunk has its `len` slots.
+    #[test]
+    fn a_duos_chunks_are_split_as_its_blocks_were() {
+        let (n, len) = (4_400, 2_200);
+        let mut last = 0;
+        for front in 0..=90 {
+            let (a, b) = (chunk_slots(0, n, len, Some((front, 90))), chunk_slots(1, n, len, Some((front, 90))));
+            assert_eq!((a.start, a.end, b.end), (0, b.start, n), "front {front}");
+            assert!(a.end % 8 == 0 && a.end >= last, "front {front}: split at {}", a.end);
+            assert!(a.end.abs_diff(n * front / 90) < 8, "front {front}: split at {}", a.end);
+            last = a.end;
+        }
+        for k in 0..2 {
+            assert_eq!(chunk_slots(k, n, len, None), k * len..(k + 1) * len);
+            assert_eq!(chunk_slots(k, n, len, Some((3, 0))), k * len..(k + 1) * len);
+        }
+        // Three chunks: the third has no partner.
+        assert_eq!(chunk_slots(2, n, 1_467, Some((10, 20))), 2_934..n);
+        assert_eq!(chunk_slots(1, n, 1_467, Some((10, 20))), 1_464..2_934);
+    }
 }

@@ -32,6 +32,11 @@ struct Sorted {
     wall: Vec<u32>,
 }
 
+/// Entries per block of a segment: the pair pass reads a segment in blocks of this many entries
+/// (the block is its unit of work, which the two workers of a pair of segments share out, see
+/// `interactions::pair_pass`), and the build records the slots each block touches.
+pub const BLOCK: usize = 512;
+
 /// Entries written past the count by one step of a candidate loop (the SIMD loop stores whole
 /// vectors of 8).
 const CANDIDATE_SLACK: usize = 8;
@@ -187,6 +192,9 @@ pub struct Segment {
     len: usize,
     /// The smallest range of slots the pairs touch; every slot when this is the only segment.
     window: Range<usize>,
+    /// Per block of [`BLOCK`] entries, the smallest range of slots its pairs touch (first, last
+    /// + 1); none when this is the only segment, whose blocks have its window.
+    block_windows: Vec<(u32, u32)>,
 }
 
 impl Segment {
@@ -204,6 +212,25 @@ impl Segment {
     /// every home cell (empty when there are no pairs).
     pub fn window(&self) -> Range<usize> {
         self.window.clone()
+    }
+
+    /// Number of blocks of [`BLOCK`] entries (the last one may be shorter).
+    pub fn block_count(&self) -> usize {
+        self.len.div_ceil(BLOCK)
+    }
+
+    /// The entries of block `b` (indices for [`Self::entries`]).
+    pub fn block(&self, b: usize) -> Range<usize> {
+        b * BLOCK..((b + 1) * BLOCK).min(self.len)
+    }
+
+    /// The smallest range of slots that the pairs of block `b` touch (the segment's window when
+    /// this segment holds every home cell).
+    pub fn block_window(&self, b: usize) -> Range<usize> {
+        match self.block_windows.get(b) {
+            Some(&(lo, end)) => lo as usize..end as usize,
+            None => self.window(),
+        }
     }
 
     /// Slots (smaller-id particle, larger-id particle) of pair `k`.
@@ -298,17 +325,24 @@ impl Segment {
             self.listed.push((count - before) as u32);
         });
         self.len = count;
+        self.block_windows.clear();
         if self.homes == (0..cells.cell_count()) {
             // The only segment: its window is every slot, without reading the entries back.
             self.window = if count == 0 { 0..0 } else { 0..cells.cell_order().len() };
             return;
         }
-        let (mut lo, mut hi) = (u32::MAX, 0u32);
-        for k in 0..count {
-            lo = lo.min(self.first[k].min(self.second[k]));
-            hi = hi.max(self.first[k].max(self.second[k]));
+        let (first, second) = (&self.first[..count], &self.second[..count]);
+        for (f, s) in first.chunks(BLOCK).zip(second.chunks(BLOCK)) {
+            let lo = f.iter().zip(s).fold(u32::MAX, |lo, (&a, &b)| lo.min(a.min(b)));
+            let hi = f.iter().zip(s).fold(0, |hi, (&a, &b)| hi.max(a.max(b)));
+            self.block_windows.push((lo, hi + 1));
         }
-        self.window = if lo > hi { 0..0 } else { lo as usize..hi as usize + 1 };
+        let lo = self.block_windows.iter().map(|w| w.0).min();
+        let end = self.block_windows.iter().map(|w| w.1).max();
+        self.window = match (lo, end) {
+            (Some(lo), Some(end)) => lo as usize..end as usize,
+            _ => 0..0,
+        };
     }
 }
 

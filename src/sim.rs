@@ -964,32 +964,42 @@ mod tests {
     }
 
     /// The pass's per-thread sums are set back to 0 as they are added up and kept from pass to
-    /// pass: after steps on one and on two threads (windows that change at rebuilds and
-    /// re-sorts), the forces and exchange rates with the kept buffers are those of fresh ones,
-    /// bit for bit, with substrate (fig2) and without (poiseuille).
+    /// pass: after steps on one and on two threads, on rayon and on a team of two (windows that
+    /// change at rebuilds and re-sorts, and on the team with the blocks and chunks that the two
+    /// threads share out differently in every pass), the forces and exchange rates with the kept
+    /// buffers are those of fresh ones, bit for bit, with substrate (fig2) and without
+    /// (poiseuille).
     #[test]
     fn kept_pass_buffers_give_the_forces_of_fresh_ones() {
         for name in ["poiseuille", "fig2"] {
             let config = long_channel(name);
-            for threads in [1, 2] {
+            for (threads, team) in [(1, false), (2, false), (2, true)] {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+                let on_team = |body: &mut dyn FnMut()| {
+                    if team { crate::team::with_team(threads, body) } else { body() }
+                };
                 pool.install(|| {
-                    let mut sim = Simulation::new(&config).expect("simulation");
-                    assert!(sim.particles.len() >= 2_048, "one chunk per thread on two threads");
-                    assert_eq!(sim.exchange.is_some(), name == "fig2", "substrate exchanged in fig2 only");
-                    for step in 1..=24 {
-                        sim.advance();
-                        if step % 6 == 0 {
-                            let (mut kept, mut fresh) = (sim.clone(), sim.clone());
-                            fresh.work = Workspace::default();
-                            kept.forces_only(kept.drift());
-                            fresh.forces_only(fresh.drift());
-                            let forces =
-                                |s: &Simulation| (s.particles.fx.clone(), s.particles.fy.clone(), s.rate.clone());
-                            assert!(forces(&kept) == forces(&fresh), "{name}, {threads} threads, step {step}");
+                    on_team(&mut || {
+                        let mut sim = Simulation::new(&config).expect("simulation");
+                        assert!(sim.particles.len() >= 2_048, "one chunk per thread on two threads");
+                        assert_eq!(sim.exchange.is_some(), name == "fig2", "substrate exchanged in fig2 only");
+                        for step in 1..=24 {
+                            sim.advance();
+                            if step % 6 == 0 {
+                                let (mut kept, mut fresh) = (sim.clone(), sim.clone());
+                                fresh.work = Workspace::default();
+                                kept.forces_only(kept.drift());
+                                fresh.forces_only(fresh.drift());
+                                let forces =
+                                    |s: &Simulation| (s.particles.fx.clone(), s.particles.fy.clone(), s.rate.clone());
+                                assert!(
+                                    forces(&kept) == forces(&fresh),
+                                    "{name}, {threads} threads, team {team}, step {step}"
+                                );
+                            }
                         }
-                    }
-                    assert!(sim.pair_list().generation() > 3, "the list was rebuilt");
+                        assert!(sim.pair_list().generation() > 3, "the list was rebuilt");
+                    })
                 });
             }
         }
