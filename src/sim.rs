@@ -980,6 +980,11 @@ mod tests {
                 };
                 pool.install(|| {
                     on_team(&mut || {
+                        assert_eq!(
+                            crate::team::runs_together(2),
+                            team,
+                            "the pass and the chunks run together on the team"
+                        );
                         let mut sim = Simulation::new(&config).expect("simulation");
                         assert!(sim.particles.len() >= 2_048, "one chunk per thread on two threads");
                         assert_eq!(sim.exchange.is_some(), name == "fig2", "substrate exchanged in fig2 only");
