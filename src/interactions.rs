@@ -927,9 +927,8 @@ impl<'a> Duo<'a> {
 struct Meet {
     /// The other worker of the duo, if any, and its window (that worker may still be at work).
     partner: Option<(usize, Range<usize>)>,
-    /// Blocks the first worker of the duo took, of `count`.
+    /// Blocks the first worker of the duo took.
     front: usize,
-    count: usize,
 }
 
 /// A worker's side of its duo.
@@ -1103,10 +1102,16 @@ pub fn pair_pass<R: Send + Default>(
     assert!(workers.len() <= MAX_THREADS, "at most one worker per thread of a team");
     let len = chunk_len(n);
     let chunks = n.div_ceil(len);
+    // The blocks taken by the two workers of each duo.
+    let taken: [CachePadded<AtomicUsize>; MAX_THREADS.div_ceil(2)] = std::array::from_fn(|_| CachePadded::default());
     // On a team where the workers and chunks are one per thread, each duo's two chunks are split
     // as its blocks were ([`chunk_slots`]).
     let split = runs_together(segments.len().max(chunks)) && chunks == segments.len();
-    let chunk_of = |k: usize, front: usize, count: usize| chunk_slots(k, n, len, split.then_some((front, count)));
+    // (`front`: the blocks the first worker of chunk k's duo took, where known.)
+    let chunk_of = |k: usize, front: Option<usize>| {
+        let shared_out = front.filter(|_| split).map(|front| (front, Duo::of(k, segments, &taken).block_count()));
+        chunk_slots(k, n, len, shared_out)
+    };
     total.resize(chunks * PIECE, 0);
     forces.resize(chunks * 2 * PIECE, 0.0);
     let p = SharedParticles::new(p);
@@ -1116,8 +1121,6 @@ pub fn pair_pass<R: Send + Default>(
     // (Each in its own cache line: the worker writes it once, the others poll it.)
     let handoffs: [CachePadded<Handoff<SharedSums>>; MAX_THREADS] = std::array::from_fn(|_| CachePadded::default());
     let handoffs = &handoffs[..workers.len()];
-    // The blocks taken by the two workers of each duo.
-    let taken: [CachePadded<AtomicUsize>; MAX_THREADS.div_ceil(2)] = std::array::from_fn(|_| CachePadded::default());
     let share = |k: usize| Share { duo: Duo::of(k, segments, &taken), from_back: k % 2 == 1 };
     // Worker k's pass; then, since every block of its duo is taken, how they were shared out.
     let pass = |k: usize, worker| -> Meet {
@@ -1133,7 +1136,6 @@ pub fn pair_pass<R: Send + Default>(
         Meet {
             partner: (partner < handoffs.len()).then(|| (partner, share.duo.window(share.partners_blocks(mine)))),
             front: worker.front,
-            count: share.duo.block_count(),
         }
     };
     // The sums of chunk k's slots added up, plus the body force, then `finish` on each piece
@@ -1143,7 +1145,7 @@ pub fn pair_pass<R: Send + Default>(
     // `meet`: what this thread knows of the pass: `None` once every pass is done, else what its
     // own worker's pass found (see `pass`; nothing for a thread without a worker).
     let add_up = |k: usize, (total, forces): (&mut [i64], &mut [f64]), meet: Option<Meet>| -> R {
-        let chunk = meet.as_ref().map_or_else(|| chunk_of(k, 0, 0), |m| chunk_of(k, m.front, m.count));
+        let chunk = chunk_of(k, meet.as_ref().map(|m| m.front));
         // The slots worker j may have written: its window where known, else every slot its duo
         // may touch.
         let reach = |j: usize| match &meet {
@@ -1238,7 +1240,7 @@ pub fn pair_pass<R: Send + Default>(
     };
     // What the chunks set back to 0: worker k's sums within chunk k.
     for (k, w) in workers.iter_mut().enumerate() {
-        w.sums.cleared(chunk_of(k, w.front, Duo::of(k, segments, &taken).block_count()), substrate);
+        w.sums.cleared(chunk_of(k, Some(w.front)), substrate);
     }
     result
 }
@@ -1338,7 +1340,7 @@ mod tests {
 
     /// The pair list of random points at density 4 in a periodic box `lx` x `ly`, built on two
     /// threads (two segments).
-    fn list_of_two_segments(lx: f64, ly: f64) -> (PairList, Vec<u32>) {
+    fn list_of_two_segments(lx: f64, ly: f64) -> PairList {
         let domain = Domain { lx, y0: 0.0, ly, periodic_y: true };
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let n = (4.0 * lx * ly) as usize;
@@ -1350,7 +1352,7 @@ mod tests {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool");
         pool.install(|| list.update(&x, &y, &id, &kind, &domain));
         assert_eq!(list.segments().len(), 2, "one segment per thread");
-        (list, id)
+        list
     }
 
     /// The two workers of a duo claim every block of both segments once: the first worker the
@@ -1361,7 +1363,7 @@ mod tests {
     #[test]
     fn the_workers_of_a_duo_take_every_block_once_and_meet() {
         for (lx, ly, group) in [(40.0, 20.0, 1), (160.0, 80.0, 2)] {
-            let (list, _) = list_of_two_segments(lx, ly);
+            let list = list_of_two_segments(lx, ly);
             let segments = list.segments();
             for slow in [None, Some(false), Some(true)] {
                 let taken: [CachePadded<AtomicUsize>; 1] = Default::default();
