@@ -12,7 +12,7 @@
 //! pair terms to the last bit of the fixed-point sum).
 
 use std::ops::Range;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::AtomicUsize;
 
 use crossbeam_utils::CachePadded;
 
@@ -25,7 +25,7 @@ use crate::rng::{LANES, Stream, pair_words, pair_words_lanes, unit_variance};
 use crate::simd::Instructions;
 use crate::state::{Chunk, PIECE, ParticleKind, Particles, SharedParticles, SharedSlice, chunk_len, claim_for_writing};
 use crate::substrate::{ExchangeParams, exchange_pair};
-use crate::team::{Handoff, MAX_THREADS, runs_together};
+use crate::team::{FromBothEnds, Handoff, MAX_THREADS, runs_together};
 
 /// Word of the pair's Philox block used for the random force of Eq. (18).
 const WORD_FORCE: usize = 0;
@@ -878,17 +878,15 @@ unsafe fn within_cutoff_avx512(
 
 /// The blocks of the list that two workers share out: those of two adjacent segments (one, for
 /// a worker without a partner), in cell order. The first worker takes blocks from the front,
-/// the second from the back, a group of blocks at a time ([`Share::group`]), each group claimed
-/// with one atomic increment of the count of groups taken, until they meet. So a thread whose
-/// core runs faster takes more of the pairs (on a shared host one core may run a third slower
-/// than the other for seconds), and each worker's blocks stay contiguous in cell order, which
-/// keeps its window of slots narrow. Which worker evaluates a pair does not change a bit: the
-/// sums are exact.
+/// the second from the back, in claims that shrink as the blocks left do ([`FromBothEnds`]),
+/// until they meet. So a thread whose core runs faster takes more of the pairs, and each
+/// worker's blocks stay contiguous in cell order, which keeps its window of slots narrow. Which
+/// worker evaluates a pair does not change a bit: the sums are exact.
 #[derive(Clone, Copy)]
 struct Duo<'a> {
     /// The first worker's segment, then the second's (if any).
     segments: &'a [Segment],
-    /// Groups of blocks claimed so far by either worker (may run past the count).
+    /// Claims made so far by either worker (may run past the last).
     taken: &'a AtomicUsize,
 }
 
@@ -939,34 +937,16 @@ struct Share<'a> {
     from_back: bool,
 }
 
-impl Share<'_> {
-    /// Blocks per claim: one in short lists, so that the workers meet within a block of each
-    /// other; up to 16 in long ones, whose groups each worker reads forward (a worker that
-    /// stepped back block by block through memory would defeat the prefetchers).
-    fn group(&self) -> usize {
-        (self.duo.block_count() / 512).clamp(1, 16)
+impl<'a> Share<'a> {
+    /// The worker's claims of its duo's blocks ([`FromBothEnds`], down to one block, so that
+    /// the workers meet within a block of each other); each claim's blocks are read forward (a
+    /// worker that stepped back block by block through memory would defeat the prefetchers).
+    fn claims(&self) -> FromBothEnds<'a> {
+        FromBothEnds::new(self.duo.taken, self.duo.block_count(), 1, self.from_back)
     }
 
-    /// The blocks of the next group for a worker that has taken `mine` groups, if any is left.
-    fn claim(&self, mine: usize) -> Option<Range<usize>> {
-        let (count, group) = (self.duo.block_count(), self.group());
-        let groups = count.div_ceil(group);
-        (self.duo.taken.fetch_add(1, Ordering::Relaxed) < groups).then(|| {
-            let g = if self.from_back { groups - 1 - mine } else { mine };
-            g * group..((g + 1) * group).min(count)
-        })
-    }
-
-    /// The blocks the first worker took, once every group is taken and this one took `mine`.
-    fn front_blocks(&self, mine: usize) -> usize {
-        let (count, group) = (self.duo.block_count(), self.group());
-        let front = if self.from_back { count.div_ceil(group) - mine } else { mine };
-        (front * group).min(count)
-    }
-
-    /// The other worker's blocks, once every group is taken and this one took `mine`.
-    fn partners_blocks(&self, mine: usize) -> Range<usize> {
-        let front = self.front_blocks(mine);
+    /// The other worker's blocks, once every block is taken and the first worker took `front`.
+    fn partners_blocks(&self, front: usize) -> Range<usize> {
         if self.from_back { 0..front } else { front..self.duo.block_count() }
     }
 }
@@ -988,7 +968,7 @@ type Velocities<'a> = (SharedSlice<'a, f64>, SharedSlice<'a, f64>);
 
 /// One worker's share of the pair pass: the blocks it claims of its duo's segments, one by one;
 /// the pairs of a block within r_c are gathered first, then evaluated `LANES` at a time.
-/// Returns the number of groups of blocks it took.
+/// Returns where the two workers of the duo met: the blocks the first one took.
 #[inline(always)]
 fn run_worker<L: SlotLoops>(worker: &mut Worker, job: Job) -> usize {
     let Job { share, domain, p, vel, s } = job;
@@ -996,9 +976,8 @@ fn run_worker<L: SlotLoops>(worker: &mut Worker, job: Job) -> usize {
     let substrate = s.exchange.is_some();
     sums.reset(p.len(), substrate);
     let table = LaneTable::new(s);
-    let mut mine = 0;
-    while let Some(blocks) = share.claim(mine) {
-        mine += 1;
+    let mut claims = share.claims();
+    for blocks in claims.by_ref() {
         for b in blocks {
             let (segment, b) = share.duo.block(b);
             sums.widen(segment.block_window(b), substrate);
@@ -1010,7 +989,7 @@ fn run_worker<L: SlotLoops>(worker: &mut Worker, job: Job) -> usize {
             scatter_sums(sums, batch, substrate);
         }
     }
-    mine
+    claims.meeting_point()
 }
 
 /// [`run_worker`] compiled for AVX2, so that the lanes of the noise evaluate in 256-bit
@@ -1129,12 +1108,12 @@ pub fn pair_pass<R: Send + Default>(
         let worker: &mut Worker = worker;
         let promise = handoffs[k].promise();
         let share = share(k);
-        let mine = run_worker_dispatch(worker, Job { share, domain, p, vel, s: settings });
+        worker.front = run_worker_dispatch(worker, Job { share, domain, p, vel, s: settings });
         promise.keep(SharedSums::of(&mut worker.sums));
-        worker.front = share.front_blocks(mine);
         let partner = k ^ 1;
         Meet {
-            partner: (partner < handoffs.len()).then(|| (partner, share.duo.window(share.partners_blocks(mine)))),
+            partner: (partner < handoffs.len())
+                .then(|| (partner, share.duo.window(share.partners_blocks(worker.front)))),
             front: worker.front,
         }
     };
@@ -1359,10 +1338,10 @@ mod tests {
     /// blocks before the meeting point, the second those after it, each side computes the same
     /// meeting point and the other's blocks, and a worker slowed down takes fewer blocks. Each
     /// block's window holds the slots of its pairs, and the smallest and largest of them. In a
-    /// short list (one block per claim) and a long one (groups of blocks).
+    /// short list and a long one.
     #[test]
     fn the_workers_of_a_duo_take_every_block_once_and_meet() {
-        for (lx, ly, group) in [(40.0, 20.0, 1), (160.0, 80.0, 2)] {
+        for (lx, ly) in [(40.0, 20.0), (160.0, 80.0)] {
             let list = list_of_two_segments(lx, ly);
             let segments = list.segments();
             for slow in [None, Some(false), Some(true)] {
@@ -1372,30 +1351,26 @@ mod tests {
                 let count = duo.block_count();
                 let claims = |from_back: bool| {
                     let share = Share { duo, from_back };
-                    assert_eq!(share.group(), group, "{lx} x {ly}");
-                    let (mut mine, mut blocks) = (0, Vec::new());
-                    while let Some(group) = share.claim(mine) {
-                        mine += 1;
+                    let (mut claims, mut blocks) = (share.claims(), Vec::new());
+                    for group in claims.by_ref() {
                         blocks.extend(group);
                         if slow == Some(from_back) {
                             std::thread::sleep(Duration::from_millis(2));
                         }
                     }
-                    (share, mine, blocks)
+                    (share, claims.meeting_point(), blocks)
                 };
-                let ((front, front_mine, front_blocks), (back, back_mine, mut back_blocks)) =
-                    std::thread::scope(|scope| {
-                        let first = scope.spawn(|| claims(false));
-                        let second = scope.spawn(|| claims(true));
-                        (first.join().expect("front"), second.join().expect("back"))
-                    });
+                let ((front, front_meet, front_blocks), (back, meet, mut back_blocks)) = std::thread::scope(|scope| {
+                    let first = scope.spawn(|| claims(false));
+                    let second = scope.spawn(|| claims(true));
+                    (first.join().expect("front"), second.join().expect("back"))
+                });
                 back_blocks.sort_unstable();
-                let meet = front.front_blocks(front_mine);
-                assert_eq!(back.front_blocks(back_mine), meet, "both sides see one meeting point");
+                assert_eq!(front_meet, meet, "both sides see one meeting point");
                 assert_eq!(front_blocks, (0..meet).collect::<Vec<_>>());
                 assert_eq!(back_blocks, (meet..count).collect::<Vec<_>>());
-                assert_eq!(front.partners_blocks(front_mine), meet..count);
-                assert_eq!(back.partners_blocks(back_mine), 0..meet);
+                assert_eq!(front.partners_blocks(meet), meet..count);
+                assert_eq!(back.partners_blocks(meet), 0..meet);
                 match slow {
                     Some(false) => assert!(meet < count / 2, "the slow first worker took {meet} of {count}"),
                     Some(true) => assert!(meet > count / 2, "the slow second worker took {} of {count}", count - meet),

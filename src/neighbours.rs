@@ -12,11 +12,14 @@
 //! `determinism` validation case checks. The skin only trades the cost of rebuilds against the
 //! cost of testing more candidate pairs.
 
+use crossbeam_utils::CachePadded;
 use multiversion::multiversion;
 use std::ops::Range;
+use std::sync::atomic::AtomicUsize;
 
 use crate::cells::{CellList, Domain, min_image};
 use crate::state::{ParticleKind, chunk_len};
+use crate::team::FromBothEnds;
 
 /// Relative margin on the half-skin displacement limit that absorbs rounding in the displacement
 /// and distance arithmetic (both are exact to ~1e-16 relative; the margin is far larger).
@@ -36,6 +39,9 @@ struct Sorted {
 /// (the block is its unit of work, which the two workers of a pair of segments share out, see
 /// `interactions::pair_pass`), and the build records the slots each block touches.
 pub const BLOCK: usize = 512;
+
+/// Home cells in the smallest claim of a build that two threads share out (about 25 particles).
+const CLAIM_CELLS: usize = 4;
 
 /// Entries written past the count by one step of a candidate loop (the SIMD loop stores whole
 /// vectors of 8).
@@ -185,11 +191,16 @@ pub struct Segment {
     /// Pairs listed per home cell at this build: the weights of the cells when the next rebuild
     /// splits them between threads (particles move little between builds).
     listed: Vec<u32>,
-    /// Slots of the smaller-id and of the larger-id particle of each pair.
+    /// Slots of the smaller-id and of the larger-id particle of each pair: entries
+    /// `offset..offset + len` (the vectors only grow; the second worker of a duo fills them
+    /// from the end, see [`Self::build`]).
     first: Vec<u32>,
     second: Vec<u32>,
-    /// Entries of the two vectors above that are valid (they only grow).
+    offset: usize,
     len: usize,
+    /// Scratch of the second worker of a duo: the entries of its latest claim of cells.
+    claim_first: Vec<u32>,
+    claim_second: Vec<u32>,
     /// The smallest range of slots the pairs touch; every slot when this is the only segment.
     window: Range<usize>,
     /// Per block of [`BLOCK`] entries, the smallest range of slots its pairs touch (first, last
@@ -236,26 +247,32 @@ impl Segment {
     /// Slots (smaller-id particle, larger-id particle) of pair `k`.
     #[inline]
     pub fn entry(&self, k: usize) -> (usize, usize) {
-        (self.first[k] as usize, self.second[k] as usize)
+        (self.first[self.offset + k] as usize, self.second[self.offset + k] as usize)
     }
 
     /// Slots of the smaller-id and of the larger-id particle of pairs `range` (two slices of
     /// equal length).
     #[inline]
     pub fn entries(&self, range: Range<usize>) -> [&[u32]; 2] {
+        let range = self.offset + range.start..self.offset + range.end;
         [&self.first[range.clone()], &self.second[range]]
     }
 
-    /// Lists the candidate pairs of this segment's home cells within the cells' cut-off, leaving out
-    /// wall-wall pairs, with the AVX-512 candidate loop where the CPU has it (same list).
-    fn build(&mut self, cells: &CellList, sorted: &Sorted, domain: &Domain) {
+    /// Lists the candidate pairs within the cells' cut-off of the home cells this worker claims
+    /// of its duo's cells `duo` (`claims`, [`FromBothEnds`] over `0..duo.len()`), leaving out
+    /// wall-wall pairs, with the AVX-512 candidate loop where the CPU has it (same list). The
+    /// segment's home cells are then those it claimed: the first worker of the duo's from
+    /// `duo.start` to the meeting point, the second's from there to `duo.end`. Its entries are
+    /// in cell order either way: the second worker lists each claim into scratch and copies it
+    /// in front of the entries of its earlier claims.
+    fn build(&mut self, duo: Range<usize>, claims: FromBothEnds, cells: &CellList, sorted: &Sorted, domain: &Domain) {
         #[cfg(target_arch = "x86_64")]
         if crate::simd::avx512_available() {
             // SAFETY: AVX-512F and VL were detected.
-            unsafe { self.build_avx512(cells, sorted, domain) };
+            unsafe { self.build_avx512(duo, claims, cells, sorted, domain) };
             return;
         }
-        self.build_with(cells, sorted, domain, candidates_scalar);
+        self.build_with(duo, claims, cells, sorted, domain, candidates_scalar);
     }
 
     /// [`Self::build`] with the AVX-512 candidate loop.
@@ -264,74 +281,86 @@ impl Segment {
     /// The CPU must support AVX-512F and AVX-512VL.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512vl")]
-    unsafe fn build_avx512(&mut self, cells: &CellList, sorted: &Sorted, domain: &Domain) {
-        // SAFETY: the features are enabled here; the room is provided by `build_with`.
-        self.build_with(cells, sorted, domain, |scan, i, js, f, g, n| unsafe {
+    unsafe fn build_avx512(
+        &mut self,
+        duo: Range<usize>,
+        claims: FromBothEnds,
+        cells: &CellList,
+        sorted: &Sorted,
+        domain: &Domain,
+    ) {
+        // SAFETY: the features are enabled here; the room is provided by `list_cells`.
+        self.build_with(duo, claims, cells, sorted, domain, |scan, i, js, f, g, n| unsafe {
             candidates_avx512(scan, i, js, f, g, n)
         });
     }
 
-    /// The build with candidate loop `candidates` ([`candidates_scalar`] or its SIMD twin). For
-    /// each home cell, the neighbour ranges that are adjacent in cell order are merged, so that
-    /// each particle scans a few long runs: the rest of its cell followed by the right neighbour,
-    /// and the three cells above.
+    /// The build with candidate loop `candidates` ([`candidates_scalar`] or its SIMD twin).
     #[inline(always)]
     fn build_with(
         &mut self,
+        duo: Range<usize>,
+        mut claims: FromBothEnds,
         cells: &CellList,
         sorted: &Sorted,
         domain: &Domain,
         candidates: impl Fn(&Scan, usize, Range<usize>, &mut [u32], &mut [u32], usize) -> usize,
     ) {
         let scan = Scan { sorted, order: cells.cell_order(), reach: Reach::new(domain, cells.cutoff2()) };
-        let mut count = 0;
+        let from_back = claims.from_back();
         self.listed.clear();
-        cells.for_each_home_cell(self.homes.clone(), |home, others| {
-            let before = count;
-            // The run after each particle of the home cell, extended by the right neighbour
-            // when it follows in cell order; then the other neighbours, adjacent ones merged.
-            let mut rest = others;
-            let mut tail_end = home.end;
-            if let Some(right) = others.first()
-                && right.start == home.end
-            {
-                tail_end = right.end;
-                rest = &others[1..];
+        self.listed.resize(duo.len(), 0);
+        let (mut offset, mut count) = (if from_back { self.first.len() } else { 0 }, 0);
+        for units in claims.by_ref() {
+            let homes = duo.start + units.start..duo.start + units.end;
+            let listed = &mut self.listed[units];
+            if !from_back {
+                count =
+                    list_cells(cells, &scan, homes, (&mut self.first, &mut self.second), count, listed, &candidates);
+                continue;
             }
-            let mut runs: [Range<usize>; 4] = Default::default();
-            let mut n_runs = 0;
-            for r in rest {
-                if n_runs > 0 && runs[n_runs - 1].end == r.start {
-                    runs[n_runs - 1].end = r.end;
-                } else {
-                    runs[n_runs] = r.clone();
-                    n_runs += 1;
+            let claimed = list_cells(
+                cells,
+                &scan,
+                homes,
+                (&mut self.claim_first, &mut self.claim_second),
+                0,
+                listed,
+                &candidates,
+            );
+            if offset < claimed {
+                // Room in front of the entries so far: the vectors grow at the end, and the
+                // entries move there.
+                let old = self.first.len();
+                let grown = old + old.max(claimed);
+                for v in [&mut self.first, &mut self.second] {
+                    v.resize(grown, 0);
+                    v.copy_within(offset..old, offset + grown - old);
                 }
+                offset += grown - old;
             }
-            let runs = &runs[..n_runs];
-            let per_particle = tail_end - home.start + runs.iter().map(|r| r.len()).sum::<usize>();
-            let most = count + home.len() * per_particle + CANDIDATE_SLACK;
-            if self.first.len() < most {
-                let grown = most.max(2 * self.first.len());
-                self.first.resize(grown, 0);
-                self.second.resize(grown, 0);
-            }
-            for i in home {
-                count = candidates(&scan, i, i + 1..tail_end, &mut self.first, &mut self.second, count);
-                for r in runs {
-                    count = candidates(&scan, i, r.clone(), &mut self.first, &mut self.second, count);
-                }
-            }
-            self.listed.push((count - before) as u32);
-        });
-        self.len = count;
+            offset -= claimed;
+            self.first[offset..offset + claimed].copy_from_slice(&self.claim_first[..claimed]);
+            self.second[offset..offset + claimed].copy_from_slice(&self.claim_second[..claimed]);
+            count += claimed;
+        }
+        let meet = claims.meeting_point();
+        if from_back {
+            self.homes = duo.start + meet..duo.end;
+            self.listed.drain(..meet);
+        } else {
+            self.homes = duo.start..duo.start + meet;
+            self.listed.truncate(meet);
+        }
+        (self.offset, self.len) = (if from_back { offset } else { 0 }, count);
         self.block_windows.clear();
         if self.homes == (0..cells.cell_count()) {
             // The only segment: its window is every slot, without reading the entries back.
             self.window = if count == 0 { 0..0 } else { 0..cells.cell_order().len() };
             return;
         }
-        let (first, second) = (&self.first[..count], &self.second[..count]);
+        let entries = self.offset..self.offset + count;
+        let (first, second) = (&self.first[entries.clone()], &self.second[entries]);
         for (f, s) in first.chunks(BLOCK).zip(second.chunks(BLOCK)) {
             let lo = f.iter().zip(s).fold(u32::MAX, |lo, (&a, &b)| lo.min(a.min(b)));
             let hi = f.iter().zip(s).fold(0, |hi, (&a, &b)| hi.max(a.max(b)));
@@ -344,6 +373,63 @@ impl Segment {
             _ => 0..0,
         };
     }
+}
+
+/// Lists the candidate pairs of home cells `homes` into `first` and `second` from entry `count`
+/// on with candidate loop `candidates`, growing them as needed, and the pairs of each home cell
+/// into `listed` (one per cell); returns the new count. For each home cell, the neighbour
+/// ranges that are adjacent in cell order are merged, so that each particle scans a few long
+/// runs: the rest of its cell followed by the right neighbour, and the three cells above.
+#[inline(always)]
+fn list_cells(
+    cells: &CellList,
+    scan: &Scan,
+    homes: Range<usize>,
+    (first, second): (&mut Vec<u32>, &mut Vec<u32>),
+    mut count: usize,
+    listed: &mut [u32],
+    candidates: &impl Fn(&Scan, usize, Range<usize>, &mut [u32], &mut [u32], usize) -> usize,
+) -> usize {
+    let mut listed = listed.iter_mut();
+    cells.for_each_home_cell(homes, |home, others| {
+        let before = count;
+        // The run after each particle of the home cell, extended by the right neighbour
+        // when it follows in cell order; then the other neighbours, adjacent ones merged.
+        let mut rest = others;
+        let mut tail_end = home.end;
+        if let Some(right) = others.first()
+            && right.start == home.end
+        {
+            tail_end = right.end;
+            rest = &others[1..];
+        }
+        let mut runs: [Range<usize>; 4] = Default::default();
+        let mut n_runs = 0;
+        for r in rest {
+            if n_runs > 0 && runs[n_runs - 1].end == r.start {
+                runs[n_runs - 1].end = r.end;
+            } else {
+                runs[n_runs] = r.clone();
+                n_runs += 1;
+            }
+        }
+        let runs = &runs[..n_runs];
+        let per_particle = tail_end - home.start + runs.iter().map(|r| r.len()).sum::<usize>();
+        let most = count + home.len() * per_particle + CANDIDATE_SLACK;
+        if first.len() < most {
+            let grown = most.max(2 * first.len());
+            first.resize(grown, 0);
+            second.resize(grown, 0);
+        }
+        for i in home {
+            count = candidates(scan, i, i + 1..tail_end, first, second, count);
+            for r in runs {
+                count = candidates(scan, i, r.clone(), first, second, count);
+            }
+        }
+        *listed.next().expect("one count per home cell") = (count - before) as u32;
+    });
+    count
 }
 
 /// A Verlet pair list over storage slots, in segments of cells; see the module
@@ -515,13 +601,17 @@ impl PairList {
                 self.cells.candidate_weights(&self.sorted.wall, &mut self.weights);
             }
         }
+        // Threads 2m and 2m + 1 share out the home cells of blocks 2m and 2m + 1 as they go.
         let blocks = self.cells.balanced_blocks(parts, &self.weights);
         self.segments.resize_with(blocks.len(), Segment::default);
-        for (segment, homes) in self.segments.iter_mut().zip(blocks) {
-            segment.homes = homes;
-        }
+        let duo_cells = |k: usize| blocks[k / 2 * 2].start..blocks[(k / 2 * 2 + 1).min(blocks.len() - 1)].end;
+        let taken: Vec<CachePadded<AtomicUsize>> = (0..blocks.len().div_ceil(2)).map(|_| Default::default()).collect();
         let (cells, sorted) = (&self.cells, &self.sorted);
-        crate::team::for_each(self.segments.iter_mut(), |segment| segment.build(cells, sorted, domain));
+        crate::team::for_each(self.segments.iter_mut().enumerate(), |(k, segment)| {
+            let duo = duo_cells(k);
+            let claims = FromBothEnds::new(&taken[k / 2], duo.len(), CLAIM_CELLS, k % 2 == 1);
+            segment.build(duo, claims, cells, sorted, domain);
+        });
         self.valid = true;
         self.generation += 1;
     }
@@ -908,14 +998,83 @@ mod tests {
                 (0..n).map(|k| if y[k] < d.y0 + 1.0 { ParticleKind::Wall } else { ParticleKind::Fluid }).collect();
             let mut list = PairList::new(&d, 0.3);
             list.rebuild(&x, &y, &id, &kind, &d);
+            assert!(!list.is_empty());
             for segment in &list.segments {
-                let mut scalar = segment.clone();
-                scalar.build_with(&list.cells, &list.sorted, &d, candidates_scalar);
-                assert!(segment.len > 0);
+                // The segment's home cells listed by the scalar loop, by a worker alone (on
+                // rayon one worker of the duo may have taken every cell).
+                let (mut scalar, taken) = (Segment::default(), AtomicUsize::new(0));
+                let homes = segment.homes.clone();
+                let claims = FromBothEnds::new(&taken, homes.len(), CLAIM_CELLS, false);
+                scalar.build_with(homes, claims, &list.cells, &list.sorted, &d, candidates_scalar);
                 assert_eq!(scalar.len, segment.len);
-                assert_eq!(scalar.first[..scalar.len], segment.first[..segment.len]);
-                assert_eq!(scalar.second[..scalar.len], segment.second[..segment.len]);
+                assert_eq!(scalar.entries(0..scalar.len), segment.entries(0..segment.len));
                 assert_eq!(scalar.window, segment.window);
+                assert_eq!(scalar.listed, segment.listed);
+            }
+        }
+    }
+
+    /// The two workers of a duo share out a build's home cells: whoever takes which claims (one
+    /// worker every one, from the front or from the back, or both at once), their segments hold
+    /// the entries and per-cell counts of one worker alone listing every cell, split at the
+    /// meeting point, in cell order, with block windows around their blocks' slots. The
+    /// second worker's entries, filled from the end, grow past its vectors' first size.
+    #[test]
+    fn a_duo_shares_out_the_cells_of_a_build_and_lists_them_in_cell_order() {
+        let d = Domain { lx: 30.3, y0: -1.0, ly: 12.5, periodic_y: false };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let n = (4.0 * d.lx * d.ly) as usize;
+        let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
+        let y: Vec<f64> = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
+        let id: Vec<u32> = (0..n as u32).map(|k| (k * 7919) % n as u32).collect();
+        let kind: Vec<ParticleKind> =
+            (0..n).map(|k| if y[k] < d.y0 + 1.0 { ParticleKind::Wall } else { ParticleKind::Fluid }).collect();
+        let mut list = PairList::new(&d, 0.3);
+        list.rebuild(&x, &y, &id, &kind, &d);
+        let (cells, sorted) = (&list.cells, &list.sorted);
+        let all = 0..cells.cell_count();
+        let build = |segment: &mut Segment, taken: &AtomicUsize, from_back: bool| {
+            segment.build(all.clone(), FromBothEnds::new(taken, all.len(), CLAIM_CELLS, from_back), cells, sorted, &d)
+        };
+        let mut alone = Segment::default();
+        build(&mut alone, &AtomicUsize::new(0), false);
+        assert!(alone.len > 10 * BLOCK);
+        for order in ["front first", "back first", "together"] {
+            let (mut front, mut back, taken) = (Segment::default(), Segment::default(), AtomicUsize::new(0));
+            match order {
+                "front first" => {
+                    build(&mut front, &taken, false);
+                    build(&mut back, &taken, true);
+                }
+                "back first" => {
+                    build(&mut back, &taken, true);
+                    build(&mut front, &taken, false);
+                }
+                _ => std::thread::scope(|scope| {
+                    scope.spawn(|| build(&mut front, &taken, false));
+                    build(&mut back, &taken, true);
+                }),
+            }
+            assert_eq!(front.homes.start, 0, "{order}");
+            assert_eq!((front.homes.end, back.homes.end), (back.homes.start, all.end), "{order}");
+            assert_eq!(front.len + back.len, alone.len, "{order}");
+            let [a, b] = alone.entries(0..alone.len);
+            let [ff, fs] = front.entries(0..front.len);
+            let [bf, bs] = back.entries(0..back.len);
+            assert_eq!([ff, bf].concat(), a, "{order}");
+            assert_eq!([fs, bs].concat(), b, "{order}");
+            assert_eq!([&front.listed[..], &back.listed[..]].concat(), alone.listed, "{order}");
+            for segment in [&front, &back].into_iter().filter(|s| s.homes != all) {
+                assert_eq!(segment.block_windows.len(), segment.block_count(), "{order}");
+                for k in 0..segment.block_count() {
+                    let [f, s] = segment.entries(segment.block(k));
+                    let lo = f.iter().chain(s).min().copied().expect("a block holds pairs") as usize;
+                    let hi = f.iter().chain(s).max().copied().expect("a block holds pairs") as usize;
+                    assert_eq!(segment.block_window(k), lo..hi + 1, "{order}, block {k}");
+                }
+            }
+            if order == "back first" {
+                assert_eq!((back.homes.clone(), back.offset + back.len), (all.clone(), back.first.len()));
             }
         }
     }

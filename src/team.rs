@@ -15,6 +15,7 @@
 //! both cases (one item per thread), and results do not depend on which thread runs which item.
 
 use std::cell::{RefCell, UnsafeCell};
+use std::ops::Range;
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, AtomicUsize, Ordering};
@@ -321,6 +322,73 @@ impl<T> Drop for Promise<'_, T> {
     }
 }
 
+/// Units of work `0..count` that the two members of a pair share out as they go: the first
+/// claims them from the front, the second from the back, until they meet, so that a member
+/// whose core runs faster takes more (on a shared host one core may run a third slower than the
+/// other for seconds). Each claim is one atomic increment of `taken` (shared by the pair, 0 at
+/// the start), and claims shrink as the work left does: claim v takes a quarter of what the
+/// claims before it left, at least `smallest` units. The sizes follow from v alone, so each
+/// member knows where its claims lie from its own, and once the units run out, where the two
+/// met (a cache-line transfer between the cores per claim costs about 0.1 microsecond on the
+/// development VM: the paper channel's pair pass shares out its 90 blocks in 17 claims).
+/// A member alone (or one whose partner never claims) takes every unit.
+pub struct FromBothEnds<'a> {
+    taken: &'a AtomicUsize,
+    count: usize,
+    smallest: usize,
+    from_back: bool,
+    /// The last claim whose start this member has worked out, and that start.
+    claim: usize,
+    claimed_before: usize,
+    /// The end of this member's units so far (the first member), or their start (the second).
+    edge: usize,
+}
+
+impl<'a> FromBothEnds<'a> {
+    /// The claims of the first member (`from_back` false) or of the second of units `0..count`.
+    pub fn new(taken: &'a AtomicUsize, count: usize, smallest: usize, from_back: bool) -> FromBothEnds<'a> {
+        let edge = if from_back { count } else { 0 };
+        FromBothEnds { taken, count, smallest: smallest.max(1), from_back, claim: 0, claimed_before: 0, edge }
+    }
+
+    /// Units of a claim made when `before` units were claimed.
+    fn size(&self, before: usize) -> usize {
+        let left = self.count - before;
+        (left / 4).max(self.smallest).min(left)
+    }
+
+    /// Whether this member claims from the back (the second of the pair).
+    pub fn from_back(&self) -> bool {
+        self.from_back
+    }
+
+    /// Where the two members met (the first member's units are `0..meeting_point()`), once
+    /// [`Iterator::next`] has returned `None`.
+    pub fn meeting_point(&self) -> usize {
+        self.edge
+    }
+}
+
+impl Iterator for FromBothEnds<'_> {
+    type Item = Range<usize>;
+
+    /// The units of this member's next claim, or `None` when every unit is taken.
+    fn next(&mut self) -> Option<Range<usize>> {
+        let v = self.taken.fetch_add(1, Ordering::Relaxed);
+        while self.claim < v && self.claimed_before < self.count {
+            self.claimed_before += self.size(self.claimed_before);
+            self.claim += 1;
+        }
+        if self.claimed_before >= self.count {
+            return None;
+        }
+        let size = self.size(self.claimed_before);
+        let units = if self.from_back { self.edge - size..self.edge } else { self.edge..self.edge + size };
+        self.edge = if self.from_back { units.start } else { units.end };
+        Some(units)
+    }
+}
+
 /// Calls `f` on every item (at most [`MAX_THREADS`]) in parallel, item k on member k of the
 /// installed team, else on rayon.
 pub fn for_each<T: Send>(items: impl Iterator<Item = T>, f: impl Fn(T) + Sync) {
@@ -468,6 +536,71 @@ mod tests {
             }));
             assert!(caught.is_err());
         });
+    }
+
+    /// Two members claiming from either end take every unit once, the first those before the
+    /// meeting point and the second those after it, both see the same meeting point, the last
+    /// claim is of the smallest size, a member slowed down takes less, and the claims are far
+    /// fewer than the units; a member alone takes every unit.
+    #[test]
+    fn two_members_claim_every_unit_once_from_either_end() {
+        for (count, smallest) in [(0, 1), (1, 1), (90, 1), (1_000, 4), (20_000, 1)] {
+            for slow in [None, Some(false), Some(true)] {
+                let taken = AtomicUsize::new(0);
+                let claims = |from_back: bool| {
+                    let mut claims = FromBothEnds::new(&taken, count, smallest, from_back);
+                    let mut mine = Vec::new();
+                    for units in claims.by_ref() {
+                        assert!(!units.is_empty());
+                        mine.push(units);
+                        if slow == Some(from_back) {
+                            std::thread::sleep(Duration::from_micros(300));
+                        }
+                    }
+                    (claims.meeting_point(), mine)
+                };
+                let ((front_meet, front), (meet, mut back)) = std::thread::scope(|scope| {
+                    let first = scope.spawn(|| claims(false));
+                    let second = scope.spawn(|| claims(true));
+                    (first.join().expect("front"), second.join().expect("back"))
+                });
+                assert_eq!(front_meet, meet, "one meeting point");
+                back.reverse();
+                let joined = |claims: &[Range<usize>], from: usize| {
+                    claims.iter().fold(from, |end, units| {
+                        assert_eq!(units.start, end, "claims adjoin");
+                        units.end
+                    })
+                };
+                assert_eq!(joined(&front, 0), meet);
+                assert_eq!(joined(&back, meet), count);
+                // The claim that took the last units was of the smallest size (or what was left).
+                let last = front.last().into_iter().chain(back.first()).map(|u| u.len()).min();
+                assert!(last.is_none_or(|len| len <= smallest), "claims shrink to the meeting point");
+                if count >= 1_000 {
+                    match slow {
+                        Some(false) => assert!(meet < count / 2, "the slow first member took {meet} of {count}"),
+                        Some(true) => {
+                            assert!(meet > count / 2, "the slow second member took {} of {count}", count - meet)
+                        }
+                        None => {}
+                    }
+                    assert!(
+                        front.len() + back.len() < count / smallest / 4,
+                        "{} claims of {count}",
+                        front.len() + back.len()
+                    );
+                }
+            }
+            // Alone, from either end.
+            for from_back in [false, true] {
+                let taken = AtomicUsize::new(0);
+                let mut claims = FromBothEnds::new(&taken, count, smallest, from_back);
+                let units: usize = claims.by_ref().map(|u| u.len()).sum();
+                assert_eq!(units, count);
+                assert_eq!(claims.meeting_point(), if from_back { 0 } else { count });
+            }
+        }
     }
 
     #[test]
