@@ -14,6 +14,7 @@
 use std::ops::Range;
 use std::sync::atomic::AtomicUsize;
 
+use arrayvec::ArrayVec;
 use crossbeam_utils::CachePadded;
 
 use crate::bonds::{Bond, bond_force};
@@ -1082,7 +1083,8 @@ pub fn pair_pass<R: Send + Default>(
     let len = chunk_len(n);
     let chunks = n.div_ceil(len);
     // The blocks taken by the two workers of each duo.
-    let taken: [CachePadded<AtomicUsize>; MAX_THREADS.div_ceil(2)] = std::array::from_fn(|_| CachePadded::default());
+    let taken: ArrayVec<CachePadded<AtomicUsize>, { MAX_THREADS.div_ceil(2) }> =
+        (0..segments.len().div_ceil(2)).map(|_| CachePadded::default()).collect();
     // On a team where the workers and chunks are one per thread, each duo's two chunks are split
     // as its blocks were ([`chunk_slots`]).
     let split = runs_together(segments.len().max(chunks)) && chunks == segments.len();
@@ -1098,8 +1100,9 @@ pub fn pair_pass<R: Send + Default>(
     let rate = SharedSlice::new(rate);
     // Worker k hands its sums over to the chunks once its pass is done.
     // (Each in its own cache line: the worker writes it once, the others poll it.)
-    let handoffs: [CachePadded<Handoff<SharedSums>>; MAX_THREADS] = std::array::from_fn(|_| CachePadded::default());
-    let handoffs = &handoffs[..workers.len()];
+    let handed: ArrayVec<CachePadded<Handoff<SharedSums>>, MAX_THREADS> =
+        (0..workers.len()).map(|_| CachePadded::default()).collect();
+    let handoffs = &handed[..];
     let share = |k: usize| Share { duo: Duo::of(k, segments, &taken), from_back: k % 2 == 1 };
     // Worker k's pass; then, since every block of its duo is taken, how they were shared out.
     let pass = |k: usize, worker| -> Meet {
@@ -1217,6 +1220,7 @@ pub fn pair_pass<R: Send + Default>(
         });
         crate::team::map_reduce(buffers.enumerate(), |(k, b)| add_up(k, b, None), R::default, &combine)
     };
+    drop(handed);
     // What the chunks set back to 0: worker k's sums within chunk k.
     for (k, w) in workers.iter_mut().enumerate() {
         w.sums.cleared(chunk_of(k, Some(w.front)), substrate);

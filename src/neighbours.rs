@@ -12,6 +12,7 @@
 //! `determinism` validation case checks. The skin only trades the cost of rebuilds against the
 //! cost of testing more candidate pairs.
 
+use arrayvec::ArrayVec;
 use crossbeam_utils::CachePadded;
 use multiversion::multiversion;
 use std::ops::Range;
@@ -19,7 +20,7 @@ use std::sync::atomic::AtomicUsize;
 
 use crate::cells::{CellList, Domain, min_image};
 use crate::state::{ParticleKind, chunk_len};
-use crate::team::FromBothEnds;
+use crate::team::{FromBothEnds, MAX_THREADS};
 
 /// Relative margin on the half-skin displacement limit that absorbs rounding in the displacement
 /// and distance arithmetic (both are exact to ~1e-16 relative; the margin is far larger).
@@ -259,20 +260,20 @@ impl Segment {
     }
 
     /// Lists the candidate pairs within the cells' cut-off of the home cells this worker claims
-    /// of its duo's cells `duo` (`claims`, [`FromBothEnds`] over `0..duo.len()`), leaving out
-    /// wall-wall pairs, with the AVX-512 candidate loop where the CPU has it (same list). The
-    /// segment's home cells are then those it claimed: the first worker of the duo's from
-    /// `duo.start` to the meeting point, the second's from there to `duo.end`. Its entries are
-    /// in cell order either way: the second worker lists each claim into scratch and copies it
-    /// in front of the entries of its earlier claims.
-    fn build(&mut self, duo: Range<usize>, claims: FromBothEnds, cells: &CellList, sorted: &Sorted, domain: &Domain) {
+    /// of its duo's ([`HomeShare`]), leaving out wall-wall pairs, with the AVX-512 candidate
+    /// loop where the CPU has it (same list). The segment's home cells are then those it
+    /// claimed: the first worker of the duo's from the start of the duo's cells to the meeting
+    /// point, the second's from there to their end. Its entries are in cell order either way:
+    /// the second worker lists each claim into scratch and copies it in front of the entries of
+    /// its earlier claims.
+    fn build(&mut self, share: HomeShare, cells: &CellList, sorted: &Sorted, domain: &Domain) {
         #[cfg(target_arch = "x86_64")]
         if crate::simd::avx512_available() {
             // SAFETY: AVX-512F and VL were detected.
-            unsafe { self.build_avx512(duo, claims, cells, sorted, domain) };
+            unsafe { self.build_avx512(share, cells, sorted, domain) };
             return;
         }
-        self.build_with(duo, claims, cells, sorted, domain, candidates_scalar);
+        self.build_with(share, cells, sorted, domain, candidates_scalar);
     }
 
     /// [`Self::build`] with the AVX-512 candidate loop.
@@ -281,16 +282,9 @@ impl Segment {
     /// The CPU must support AVX-512F and AVX-512VL.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512vl")]
-    unsafe fn build_avx512(
-        &mut self,
-        duo: Range<usize>,
-        claims: FromBothEnds,
-        cells: &CellList,
-        sorted: &Sorted,
-        domain: &Domain,
-    ) {
+    unsafe fn build_avx512(&mut self, share: HomeShare, cells: &CellList, sorted: &Sorted, domain: &Domain) {
         // SAFETY: the features are enabled here; the room is provided by `list_cells`.
-        self.build_with(duo, claims, cells, sorted, domain, |scan, i, js, f, g, n| unsafe {
+        self.build_with(share, cells, sorted, domain, |scan, i, js, f, g, n| unsafe {
             candidates_avx512(scan, i, js, f, g, n)
         });
     }
@@ -299,8 +293,7 @@ impl Segment {
     #[inline(always)]
     fn build_with(
         &mut self,
-        duo: Range<usize>,
-        mut claims: FromBothEnds,
+        HomeShare { duo, mut claims, only }: HomeShare,
         cells: &CellList,
         sorted: &Sorted,
         domain: &Domain,
@@ -354,7 +347,7 @@ impl Segment {
         }
         (self.offset, self.len) = (if from_back { offset } else { 0 }, count);
         self.block_windows.clear();
-        if self.homes == (0..cells.cell_count()) {
+        if only {
             // The only segment: its window is every slot, without reading the entries back.
             self.window = if count == 0 { 0..0 } else { 0..cells.cell_order().len() };
             return;
@@ -373,6 +366,16 @@ impl Segment {
             _ => 0..0,
         };
     }
+}
+
+/// The home cells of a build that a worker shares out with the other worker of its duo.
+struct HomeShare<'a> {
+    /// The duo's home cells.
+    duo: Range<usize>,
+    /// This worker's claims of them (of `0..duo.len()`).
+    claims: FromBothEnds<'a>,
+    /// Whether the segment is the list's only one (whose window is every slot).
+    only: bool,
 }
 
 /// Lists the candidate pairs of home cells `homes` into `first` and `second` from entry `count`
@@ -605,12 +608,13 @@ impl PairList {
         let blocks = self.cells.balanced_blocks(parts, &self.weights);
         self.segments.resize_with(blocks.len(), Segment::default);
         let duo_cells = |k: usize| blocks[k / 2 * 2].start..blocks[(k / 2 * 2 + 1).min(blocks.len() - 1)].end;
-        let taken: Vec<CachePadded<AtomicUsize>> = (0..blocks.len().div_ceil(2)).map(|_| Default::default()).collect();
+        let taken: ArrayVec<CachePadded<AtomicUsize>, { MAX_THREADS.div_ceil(2) }> =
+            (0..blocks.len().div_ceil(2)).map(|_| Default::default()).collect();
         let (cells, sorted) = (&self.cells, &self.sorted);
         crate::team::for_each(self.segments.iter_mut().enumerate(), |(k, segment)| {
             let duo = duo_cells(k);
             let claims = FromBothEnds::new(&taken[k / 2], duo.len(), CLAIM_CELLS, k % 2 == 1);
-            segment.build(duo, claims, cells, sorted, domain);
+            segment.build(HomeShare { duo, claims, only: blocks.len() == 1 }, cells, sorted, domain);
         });
         self.valid = true;
         self.generation += 1;
@@ -1005,7 +1009,8 @@ mod tests {
                 let (mut scalar, taken) = (Segment::default(), AtomicUsize::new(0));
                 let homes = segment.homes.clone();
                 let claims = FromBothEnds::new(&taken, homes.len(), CLAIM_CELLS, false);
-                scalar.build_with(homes, claims, &list.cells, &list.sorted, &d, candidates_scalar);
+                let share = HomeShare { duo: homes, claims, only: list.segments.len() == 1 };
+                scalar.build_with(share, &list.cells, &list.sorted, &d, candidates_scalar);
                 assert_eq!(scalar.len, segment.len);
                 assert_eq!(scalar.entries(0..scalar.len), segment.entries(0..segment.len));
                 assert_eq!(scalar.window, segment.window);
@@ -1034,7 +1039,8 @@ mod tests {
         let (cells, sorted) = (&list.cells, &list.sorted);
         let all = 0..cells.cell_count();
         let build = |segment: &mut Segment, taken: &AtomicUsize, from_back: bool| {
-            segment.build(all.clone(), FromBothEnds::new(taken, all.len(), CLAIM_CELLS, from_back), cells, sorted, &d)
+            let claims = FromBothEnds::new(taken, all.len(), CLAIM_CELLS, from_back);
+            segment.build(HomeShare { duo: all.clone(), claims, only: false }, cells, sorted, &d)
         };
         let mut alone = Segment::default();
         build(&mut alone, &AtomicUsize::new(0), false);
@@ -1064,7 +1070,7 @@ mod tests {
             assert_eq!([ff, bf].concat(), a, "{order}");
             assert_eq!([fs, bs].concat(), b, "{order}");
             assert_eq!([&front.listed[..], &back.listed[..]].concat(), alone.listed, "{order}");
-            for segment in [&front, &back].into_iter().filter(|s| s.homes != all) {
+            for segment in [&front, &back] {
                 assert_eq!(segment.block_windows.len(), segment.block_count(), "{order}");
                 for k in 0..segment.block_count() {
                     let [f, s] = segment.entries(segment.block(k));

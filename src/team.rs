@@ -22,6 +22,7 @@ use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, AtomicUsize, Ordering};
 use std::thread::{JoinHandle, Thread};
 use std::time::{Duration, Instant};
 
+use arrayvec::ArrayVec;
 use crossbeam_utils::CachePadded;
 use rayon::prelude::*;
 
@@ -404,13 +405,13 @@ pub fn map_reduce<T: Send, R: Send>(
     identity: impl Fn() -> R,
     combine: impl Fn(R, R) -> R,
 ) -> R {
-    let mut slots = Slots(std::array::from_fn(|_| CachePadded::new(Slot::default())));
-    let mut count = 0;
+    // Only the slots of the items are written (a phase's 64 padded slots would be 64 lines).
+    let mut slots = Slots(ArrayVec::new());
     for item in items {
-        assert!(count < MAX_THREADS, "more than {MAX_THREADS} items in one parallel phase");
-        *slots.0[count].input.get_mut() = Some(item);
-        count += 1;
+        assert!(!slots.0.is_full(), "more than {MAX_THREADS} items in one parallel phase");
+        slots.0.push(CachePadded::new(Slot { input: UnsafeCell::new(Some(item)), output: UnsafeCell::new(None) }));
     }
+    let count = slots.0.len();
     let part = |k: usize| {
         if k < count {
             // SAFETY: item k is run by exactly one member (see the callers of `part` below), and
@@ -430,7 +431,7 @@ pub fn map_reduce<T: Send, R: Send>(
         _ => (0..count).for_each(part),
     }
     let mut result = identity();
-    for slot in slots.0.iter_mut().take(count) {
+    for slot in slots.0.iter_mut() {
         result = combine(result, slot.output.get_mut().take().expect("every item ran"));
     }
     result
@@ -443,14 +444,8 @@ struct Slot<T, R> {
     output: UnsafeCell<Option<R>>,
 }
 
-impl<T, R> Default for Slot<T, R> {
-    fn default() -> Self {
-        Slot { input: UnsafeCell::new(None), output: UnsafeCell::new(None) }
-    }
-}
-
-/// The slots of a phase, shared by its members.
-struct Slots<T, R>([CachePadded<Slot<T, R>>; MAX_THREADS]);
+/// The slots of a phase, one per item, shared by its members.
+struct Slots<T, R>(ArrayVec<CachePadded<Slot<T, R>>, MAX_THREADS>);
 // SAFETY: each slot is accessed by one member at a time (see `map_reduce`); items and results
 // move between threads, hence `Send`.
 unsafe impl<T: Send, R: Send> Sync for Slots<T, R> {}
