@@ -12,7 +12,7 @@
 //! pair terms to the last bit of the fixed-point sum).
 
 use std::ops::Range;
-use std::sync::atomic::AtomicUsize;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use arrayvec::ArrayVec;
 use crossbeam_utils::CachePadded;
@@ -32,6 +32,10 @@ use crate::team::{FromBothEnds, Handoff, MAX_THREADS, runs_together};
 const WORD_FORCE: usize = 0;
 /// Word of the pair's Philox block used for the fluctuating exchange of Eq. (19).
 const WORD_SUBSTRATE: usize = 1;
+
+/// Slots per unit of the claims in which the two threads of a duo share out the finishing of
+/// their chunks (a multiple of 8, a cache line of f64; a claim is at least two units).
+const FINISH_UNIT: usize = 64;
 
 /// The pairs within r_c of one block of the list, in canonical orientation, as lane-ready
 /// arrays, with what the kernels need of each pair and their fixed-point results. Entries `..len`
@@ -132,8 +136,6 @@ struct WorkerSums {
 struct Worker {
     sums: WorkerSums,
     batch: Batch,
-    /// Blocks of its duo that the first worker of the duo took in the last pass.
-    front: usize,
 }
 
 impl WorkerSums {
@@ -894,9 +896,9 @@ struct Duo<'a> {
 impl<'a> Duo<'a> {
     /// The duo of worker `k` among the workers of `segments` (one per segment): workers 2m
     /// and 2m + 1 share the blocks of segments 2m and 2m + 1.
-    fn of(k: usize, segments: &'a [Segment], taken: &'a [CachePadded<AtomicUsize>]) -> Duo<'a> {
+    fn of(k: usize, segments: &'a [Segment], counts: &'a [CachePadded<DuoCounts>]) -> Duo<'a> {
         let first = k / 2 * 2;
-        Duo { segments: &segments[first..(first + 2).min(segments.len())], taken: &taken[k / 2] }
+        Duo { segments: &segments[first..(first + 2).min(segments.len())], taken: &counts[k / 2].blocks }
     }
 
     fn block_count(&self) -> usize {
@@ -926,8 +928,16 @@ impl<'a> Duo<'a> {
 struct Meet {
     /// The other worker of the duo, if any, and its window (that worker may still be at work).
     partner: Option<(usize, Range<usize>)>,
-    /// Blocks the first worker of the duo took.
-    front: usize,
+}
+
+/// What the two workers of a duo count in one pass, in one cache line: their claims of blocks
+/// ([`Duo`]) and of slots to finish, and where the latter met (in units of [`FINISH_UNIT`]
+/// slots, stored by both threads, read once the phase is over).
+#[derive(Default)]
+struct DuoCounts {
+    blocks: AtomicUsize,
+    slots: AtomicUsize,
+    met: AtomicUsize,
 }
 
 /// A worker's side of its duo.
@@ -1082,16 +1092,33 @@ pub fn pair_pass<R: Send + Default>(
     assert!(workers.len() <= MAX_THREADS, "at most one worker per thread of a team");
     let len = chunk_len(n);
     let chunks = n.div_ceil(len);
-    // The blocks taken by the two workers of each duo.
-    let taken: ArrayVec<CachePadded<AtomicUsize>, { MAX_THREADS.div_ceil(2) }> =
-        (0..segments.len().div_ceil(2)).map(|_| CachePadded::default()).collect();
-    // On a team where the workers and chunks are one per thread, each duo's two chunks are split
-    // as its blocks were ([`chunk_slots`]).
+    // What the two workers (threads) of each duo count ([`DuoCounts`]).
+    let counts: ArrayVec<CachePadded<DuoCounts>, { MAX_THREADS.div_ceil(2) }> =
+        (0..segments.len().max(chunks).div_ceil(2)).map(|_| CachePadded::default()).collect();
+    // On a team where the workers and chunks are one per thread, the two threads of each duo
+    // share out the slots of its two chunks as they finish them: claims of `FINISH_UNIT` slots
+    // (at least two) from either end of the duo's span ([`FromBothEnds`]).
     let split = runs_together(segments.len().max(chunks)) && chunks == segments.len();
-    // (`front`: the blocks the first worker of chunk k's duo took, where known.)
-    let chunk_of = |k: usize, front: Option<usize>| {
-        let shared_out = front.filter(|_| split).map(|front| (front, Duo::of(k, segments, &taken).block_count()));
-        chunk_slots(k, n, len, shared_out)
+    // The slots that chunk k finishes, from the start of the duo's span to the meeting point or
+    // from there to its end (or its own `len` slots without a split), and whether it claims
+    // them from the back.
+    let span_of = |k: usize| {
+        let fixed = |k: usize| (k * len).min(n)..((k + 1) * len).min(n);
+        if !split {
+            return (fixed(k), false);
+        }
+        let first = k / 2 * 2;
+        let partner = (first + 1 < chunks).then_some(first + 1);
+        (fixed(first).start..fixed(partner.unwrap_or(first)).end, partner == Some(k))
+    };
+    // Once the chunks are done: the slots chunk k finished.
+    let finished = |k: usize| {
+        let (span, from_back) = span_of(k);
+        if !split {
+            return span;
+        }
+        let at = (span.start + counts[k / 2].met.load(Ordering::Relaxed) * FINISH_UNIT).min(span.end);
+        if from_back { at..span.end } else { span.start..at }
     };
     total.resize(chunks * PIECE, 0);
     forces.resize(chunks * 2 * PIECE, 0.0);
@@ -1103,7 +1130,7 @@ pub fn pair_pass<R: Send + Default>(
     let handed: ArrayVec<CachePadded<Handoff<SharedSums>>, MAX_THREADS> =
         (0..workers.len()).map(|_| CachePadded::default()).collect();
     let handoffs = &handed[..];
-    let share = |k: usize| Share { duo: Duo::of(k, segments, &taken), from_back: k % 2 == 1 };
+    let share = |k: usize| Share { duo: Duo::of(k, segments, &counts), from_back: k % 2 == 1 };
     // Worker k's pass; then, since every block of its duo is taken, how they were shared out.
     let pass = |k: usize, worker| -> Meet {
         // Not `worker: &mut Worker` above, which would make the closure accept references of any
@@ -1111,23 +1138,19 @@ pub fn pair_pass<R: Send + Default>(
         let worker: &mut Worker = worker;
         let promise = handoffs[k].promise();
         let share = share(k);
-        worker.front = run_worker_dispatch(worker, Job { share, domain, p, vel, s: settings });
+        let front = run_worker_dispatch(worker, Job { share, domain, p, vel, s: settings });
         promise.keep(SharedSums::of(&mut worker.sums));
         let partner = k ^ 1;
-        Meet {
-            partner: (partner < handoffs.len())
-                .then(|| (partner, share.duo.window(share.partners_blocks(worker.front)))),
-            front: worker.front,
-        }
+        Meet { partner: (partner < handoffs.len()).then(|| (partner, share.duo.window(share.partners_blocks(front)))) }
     };
     // The sums of chunk k's slots added up, plus the body force, then `finish` on each piece
-    // while its forces are in this core's cache. The chunk sets the sums of worker k (the same
-    // thread's, in the same cache) back to 0 as it reads them, so that the next pass need not
-    // clear them again.
+    // while its forces are in this core's cache, the results combined in slot order (the slots
+    // of a duo's span shared out as they go, see `split`). The chunk
+    // sets the sums of worker k (the same thread's, in the same cache) back to 0 as it reads
+    // them, so that the next pass need not clear them again.
     // `meet`: what this thread knows of the pass: `None` once every pass is done, else what its
     // own worker's pass found (see `pass`; nothing for a thread without a worker).
     let add_up = |k: usize, (total, forces): (&mut [i64], &mut [f64]), meet: Option<Meet>| -> R {
-        let chunk = chunk_of(k, meet.as_ref().map(|m| m.front));
         // The slots worker j may have written: its window where known, else every slot its duo
         // may touch.
         let reach = |j: usize| match &meet {
@@ -1135,17 +1158,9 @@ pub fn pair_pass<R: Send + Default>(
                 let window = handoffs[j].wait().window;
                 window.0..window.1
             }
-            Some(Meet { partner: Some((partner, window)), .. }) if *partner == j => window.clone(),
+            Some(Meet { partner: Some((partner, window)) }) if *partner == j => window.clone(),
             Some(_) => share(j).duo.reach(),
         };
-        // The other workers whose windows reach into the chunk.
-        let others = || (0..handoffs.len()).filter(|&j| j != k && !overlap(&reach(j), &chunk).is_empty());
-        // The slots of the chunk in their windows: one range, which may hold some slots that no
-        // window holds.
-        let shared = others()
-            .map(|j| overlap(&reach(j), &chunk))
-            .reduce(|a, b| a.start.min(b.start)..a.end.max(b.end))
-            .unwrap_or(chunk.end..chunk.end);
         let mut sums = [None; MAX_THREADS];
         let own = handoffs.get(k).map(|h| h.wait());
         sums[k] = own;
@@ -1154,7 +1169,7 @@ pub fn pair_pass<R: Send + Default>(
             for start in slots.clone().step_by(PIECE) {
                 let piece = start..(start + PIECE).min(slots.end);
                 let total = &mut total[..piece.len()];
-                // SAFETY: the slots of this chunk are updated by this thread alone, and those of
+                // SAFETY: the slots of this claim are updated by this thread alone, and those of
                 // other workers' windows only once those workers are done (below).
                 let (mut c, rate, vx, vy) = unsafe {
                     (
@@ -1186,22 +1201,40 @@ pub fn pair_pass<R: Send + Default>(
             }
             result
         };
-        // Only worker k adds to the slots outside `shared`.
-        let before = part(chunk.start..shared.start, &sums);
-        let after = part(shared.end..chunk.end, &sums);
-        for j in others() {
-            sums[j] = Some(handoffs[j].wait());
-        }
-        if !settings.store_forces && !shared.is_empty() {
-            // A step whose next step begins in `finish` writes the positions and predicted
-            // velocities there, and the other workers have just read some of them.
-            // SAFETY: those workers are done, and no other thread reads these slots now.
-            for values in unsafe { [p.x, p.y, vel.0, vel.1].map(|v| v.slots(shared.clone())) } {
-                claim_for_writing(values);
+        // The claims start at the ends of the span, which no other worker's window reaches,
+        // and meet where the two workers' windows overlap, by when both passes are usually done.
+        let (span, from_back) = span_of(k);
+        let lone = AtomicUsize::new(0);
+        let counter = if split { &counts[k / 2].slots } else { &lone };
+        let mut claims = FromBothEnds::new(counter, span.len().div_ceil(FINISH_UNIT), 2, from_back);
+        let mut result = R::default();
+        for units in claims.by_ref() {
+            let slots = span.start + units.start * FINISH_UNIT..(span.start + units.end * FINISH_UNIT).min(span.end);
+            // The slots of the claim in other workers' windows (one range, which may hold some
+            // slots that no window holds), once those workers have handed their sums over.
+            let mut shared = slots.end..slots.end;
+            for j in (0..handoffs.len()).filter(|&j| j != k) {
+                let within = overlap(&reach(j), &slots);
+                if !within.is_empty() {
+                    sums[j] = Some(handoffs[j].wait());
+                    shared = if shared.is_empty() { within } else { hull(&shared, &within) };
+                }
             }
+            if !settings.store_forces && !shared.is_empty() {
+                // A step whose next step begins in `finish` writes the positions and predicted
+                // velocities there, and the other workers have just read some of them.
+                // SAFETY: those workers are done, and no other thread reads these slots now.
+                for values in unsafe { [p.x, p.y, vel.0, vel.1].map(|v| v.slots(shared.clone())) } {
+                    claim_for_writing(values);
+                }
+            }
+            let claimed = part(slots, &sums);
+            result = if from_back { combine(claimed, result) } else { combine(result, claimed) };
         }
-        let within = part(shared, &sums);
-        combine(combine(before, within), after)
+        if split {
+            counts[k / 2].met.store(claims.meeting_point(), Ordering::Relaxed);
+        }
+        result
     };
     let items = handoffs.len().max(chunks);
     let buffers = total.chunks_mut(PIECE).zip(forces.chunks_mut(2 * PIECE));
@@ -1221,29 +1254,11 @@ pub fn pair_pass<R: Send + Default>(
         crate::team::map_reduce(buffers.enumerate(), |(k, b)| add_up(k, b, None), R::default, &combine)
     };
     drop(handed);
-    // What the chunks set back to 0: worker k's sums within chunk k.
-    for (k, w) in workers.iter_mut().enumerate() {
-        w.sums.cleared(chunk_of(k, Some(w.front)), substrate);
+    // What the chunks set back to 0: worker k's sums over the slots chunk k finished.
+    for (k, w) in workers.iter_mut().enumerate().take(chunks) {
+        w.sums.cleared(finished(k), substrate);
     }
     result
-}
-
-/// The slots of chunk `k` of `n` particles in chunks of `len`: `len` each or, with `split`
-/// (`front` of `count` blocks taken by the first worker of the chunk's duo), the duo's two
-/// chunks split in proportion to the blocks each worker took, at a multiple of 8 slots (a cache
-/// line of f64), so that a faster thread also adds up and finishes more particles. A chunk
-/// without a partner, or a duo without blocks, keeps its `len` slots.
-fn chunk_slots(k: usize, n: usize, len: usize, split: Option<(usize, usize)>) -> Range<usize> {
-    let fixed = (k * len).min(n)..((k + 1) * len).min(n);
-    let first = k / 2 * 2;
-    match split {
-        Some((front, count)) if count > 0 && (first + 1) * len < n => {
-            let span = first * len..((first + 2) * len).min(n);
-            let at = ((span.start + span.len() * front / count) / 8 * 8).clamp(span.start, span.end);
-            if k == first { span.start..at } else { at..span.end }
-        }
-        _ => fixed,
-    }
 }
 
 /// The sum over the workers' `sums` of their fixed-point sums `pick` for `slots` into `total`
@@ -1349,8 +1364,8 @@ mod tests {
             let list = list_of_two_segments(lx, ly);
             let segments = list.segments();
             for slow in [None, Some(false), Some(true)] {
-                let taken: [CachePadded<AtomicUsize>; 1] = Default::default();
-                let duo = Duo::of(0, segments, &taken);
+                let counts: [CachePadded<DuoCounts>; 1] = Default::default();
+                let duo = Duo::of(0, segments, &counts);
                 assert_eq!(duo.segments.len(), 2);
                 let count = duo.block_count();
                 let claims = |from_back: bool| {
@@ -1382,8 +1397,8 @@ mod tests {
                 }
             }
             // Block windows: tight around the slots of the block's pairs.
-            let taken: [CachePadded<AtomicUsize>; 1] = Default::default();
-            let duo = Duo::of(1, segments, &taken);
+            let counts: [CachePadded<DuoCounts>; 1] = Default::default();
+            let duo = Duo::of(1, segments, &counts);
             for b in 0..duo.block_count() {
                 let (segment, k) = duo.block(b);
                 let [first, second] = segment.entries(segment.block(k));
@@ -1393,28 +1408,5 @@ mod tests {
             }
             assert_eq!(duo.window(0..duo.block_count()), duo.reach());
         }
-    }
-
-    /// A duo's two chunks cover its span without overlap, split at a multiple of 8 slots that
-    /// moves with the first worker's share of the blocks; without a split, or without blocks,
-    /// or for a chunk without a partner, each chunk has its `len` slots.
-    #[test]
-    fn a_duos_chunks_are_split_as_its_blocks_were() {
-        let (n, len) = (4_400, 2_200);
-        let mut last = 0;
-        for front in 0..=90 {
-            let (a, b) = (chunk_slots(0, n, len, Some((front, 90))), chunk_slots(1, n, len, Some((front, 90))));
-            assert_eq!((a.start, a.end, b.end), (0, b.start, n), "front {front}");
-            assert!(a.end % 8 == 0 && a.end >= last, "front {front}: split at {}", a.end);
-            assert!(a.end.abs_diff(n * front / 90) < 8, "front {front}: split at {}", a.end);
-            last = a.end;
-        }
-        for k in 0..2 {
-            assert_eq!(chunk_slots(k, n, len, None), k * len..(k + 1) * len);
-            assert_eq!(chunk_slots(k, n, len, Some((3, 0))), k * len..(k + 1) * len);
-        }
-        // Three chunks: the third has no partner.
-        assert_eq!(chunk_slots(2, n, 1_467, Some((10, 20))), 2_934..n);
-        assert_eq!(chunk_slots(1, n, 1_467, Some((10, 20))), 1_464..2_934);
     }
 }
