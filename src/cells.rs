@@ -359,7 +359,7 @@ impl CellList {
     /// inside one home cell or between one home cell and one of its `others`, exactly once. The
     /// one traversal of the code's one `STENCIL`: [`Self::for_each_cell_pair_in_rows`] and the
     /// Verlet list build both go through it.
-    #[inline]
+    #[inline(always)]
     pub fn for_each_home_cell(&self, homes: Range<usize>, mut visit: impl FnMut(Range<usize>, &[Range<usize>])) {
         let nx = self.nx;
         let range = |c: usize| self.start[c] as usize..self.start[c + 1] as usize;

@@ -1063,12 +1063,13 @@ fn run_worker_dispatch(worker: &mut Worker, job: Job) -> usize {
 /// of the thread count.
 ///
 /// When the workers and chunks run together on a team ([`runs_together`]), each thread goes on
-/// from its worker to its chunk in the same phase: first the slots that no other worker's window
-/// holds (no other thread reads them or adds to them), then, once those workers have handed over
-/// their sums ([`Handoff`]), the rest. A duo's two chunks are then split as its blocks were
-/// ([`chunk_slots`]): a faster thread takes more pairs and more particles, and a step has one
-/// parallel phase fewer. Otherwise the workers run in one phase and the chunks (`len` slots
-/// each) in the next.
+/// from its worker to its chunk in the same phase, and the two threads of a duo share out the
+/// slots of their two chunks as they go ([`FromBothEnds`], claims of at least 2 [`FINISH_UNIT`]
+/// from either end of the duo's span): first slots that no other worker's window holds (no
+/// other thread reads them or adds to them), then, once those workers have handed over their
+/// sums ([`Handoff`]), the rest. So a faster thread takes more pairs and more particles, and a
+/// step has one parallel phase fewer. Otherwise the workers run in one phase and the chunks
+/// (`len` slots each) in the next.
 #[allow(clippy::too_many_arguments)]
 pub fn pair_pass<R: Send + Default>(
     list: &PairList,
