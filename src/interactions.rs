@@ -1145,10 +1145,10 @@ pub fn pair_pass<R: Send + Default>(
         Meet { partner: (partner < handoffs.len()).then(|| (partner, share.duo.window(share.partners_blocks(front)))) }
     };
     // The sums of chunk k's slots added up, plus the body force, then `finish` on each piece
-    // while its forces are in this core's cache, the results combined in slot order (the slots
-    // of a duo's span shared out as they go, see `split`). The chunk
-    // sets the sums of worker k (the same thread's, in the same cache) back to 0 as it reads
-    // them, so that the next pass need not clear them again.
+    // while its forces are in this core's cache, the results combined in slot order (with
+    // `split`, the slots of a duo's span are shared out as the two threads go). Thread k sets
+    // the sums of worker k (its own, in its cache) back to 0 over the slots it finishes, so that
+    // the next pass need not clear them again.
     // `meet`: what this thread knows of the pass: `None` once every pass is done, else what its
     // own worker's pass found (see `pass`; nothing for a thread without a worker).
     let add_up = |k: usize, (total, forces): (&mut [i64], &mut [f64]), meet: Option<Meet>| -> R {
@@ -1279,16 +1279,16 @@ fn total_of<'a>(
             continue;
         }
         let at = within.start - slots.start;
-        // SAFETY: the workers are done, and only the chunk of `own` writes these sums, after
-        // reading them (below); the chunks cover disjoint slots.
+        // SAFETY: the workers are done, and only the thread of `own` writes these sums, over
+        // the slots it finishes, after reading them (below); threads finish disjoint slots.
         let part = unsafe { pick(w).slots(within) };
         for (t, s) in total[at..at + part.len()].iter_mut().zip(part) {
             *t += s;
         }
     }
     if let Some(w) = own {
-        // SAFETY: these slots belong to this chunk alone, and the sums of `own` are written by
-        // the chunk of the same index only.
+        // SAFETY: this thread alone finishes these slots, and the sums of `own` are written by
+        // this thread only.
         unsafe { pick(&w).slots_mut(w.within(slots)) }.fill(0);
     }
 }

@@ -187,7 +187,7 @@ unsafe fn candidates_avx512(
 #[derive(Clone, Debug, Default)]
 #[repr(align(128))]
 pub struct Segment {
-    /// The home cells (indices, row by row), a block of [`CellList::balanced_blocks`].
+    /// The home cells (indices, row by row) its worker claimed at the build (see [`Self::build`]).
     homes: Range<usize>,
     /// Pairs listed per home cell at this build: the weights of the cells when the next rebuild
     /// splits them between threads (particles move little between builds).
