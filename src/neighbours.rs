@@ -981,6 +981,18 @@ mod tests {
         }
     }
 
+    /// Random points at density 4 in `d` (seeded by `seed`), with ids scrambled from storage
+    /// order, and the layer of width 1 above `d.y0` made of walls.
+    fn points_with_walls(d: &Domain, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<u32>, Vec<ParticleKind>) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let n = (4.0 * d.lx * d.ly) as usize;
+        let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
+        let y: Vec<f64> = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
+        let id: Vec<u32> = (0..n as u32).map(|k| (k * 7919) % n as u32).collect();
+        let kind = y.iter().map(|&y| if y < d.y0 + 1.0 { ParticleKind::Wall } else { ParticleKind::Fluid }).collect();
+        (x, y, id, kind)
+    }
+
     /// The AVX-512 candidate loop lists exactly the pairs of the scalar loop, in the same order,
     /// with walls (left out in pairs) and without, in a periodic box and a bounded one.
     #[test]
@@ -993,13 +1005,7 @@ mod tests {
             Domain { lx: 12.3, y0: -1.0, ly: 7.5, periodic_y: false },
             Domain { lx: 9.0, y0: 0.0, ly: 6.2, periodic_y: true },
         ] {
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-            let n = (4.0 * d.lx * d.ly) as usize;
-            let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
-            let y: Vec<f64> = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
-            let id: Vec<u32> = (0..n as u32).map(|k| (k * 7919) % n as u32).collect();
-            let kind: Vec<ParticleKind> =
-                (0..n).map(|k| if y[k] < d.y0 + 1.0 { ParticleKind::Wall } else { ParticleKind::Fluid }).collect();
+            let (x, y, id, kind) = points_with_walls(&d, 5);
             let mut list = PairList::new(&d, 0.3);
             list.rebuild(&x, &y, &id, &kind, &d);
             assert!(!list.is_empty());
@@ -1027,13 +1033,7 @@ mod tests {
     #[test]
     fn a_duo_shares_out_the_cells_of_a_build_and_lists_them_in_cell_order() {
         let d = Domain { lx: 30.3, y0: -1.0, ly: 12.5, periodic_y: false };
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
-        let n = (4.0 * d.lx * d.ly) as usize;
-        let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
-        let y: Vec<f64> = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
-        let id: Vec<u32> = (0..n as u32).map(|k| (k * 7919) % n as u32).collect();
-        let kind: Vec<ParticleKind> =
-            (0..n).map(|k| if y[k] < d.y0 + 1.0 { ParticleKind::Wall } else { ParticleKind::Fluid }).collect();
+        let (x, y, id, kind) = points_with_walls(&d, 13);
         let mut list = PairList::new(&d, 0.3);
         list.rebuild(&x, &y, &id, &kind, &d);
         let (cells, sorted) = (&list.cells, &list.sorted);
