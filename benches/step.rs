@@ -35,16 +35,17 @@
 //! is the reported time per iteration divided by the particles (printed at the start of the
 //! run) and by the steps of an iteration (1, or 10 for the whole steps).
 
+mod common;
+
+use common::{CHANNELS, config, pool};
 use std::hint::black_box;
 use std::sync::{Mutex, OnceLock};
 use std::time::Duration;
 
-use biofilm_dpd::config::Config;
 use biofilm_dpd::forces::{Mobility, PairTable};
 use biofilm_dpd::integrate::{correct, predict};
 use biofilm_dpd::interactions::{PassSettings, Workspace, pair_pass};
 use biofilm_dpd::neighbours::PairList;
-use biofilm_dpd::presets::preset;
 use biofilm_dpd::rng::Stream;
 use biofilm_dpd::sim::Simulation;
 use biofilm_dpd::simd::Instructions;
@@ -52,7 +53,7 @@ use biofilm_dpd::state::ParticleKind;
 use biofilm_dpd::substrate::ExchangeParams;
 use biofilm_dpd::team::with_team;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use rayon::{ThreadPool, ThreadPoolBuilder};
+use rayon::ThreadPool;
 
 /// The states of one system size.
 struct System {
@@ -68,8 +69,7 @@ struct System {
 fn systems() -> &'static Mutex<Vec<System>> {
     static SYSTEMS: OnceLock<Mutex<Vec<System>>> = OnceLock::new();
     SYSTEMS.get_or_init(|| {
-        let sizes = [("50x20", None), ("1250x198", Some((1250.0, 198.0)))];
-        let systems = sizes
+        let systems = CHANNELS
             .into_iter()
             .map(|(label, length)| {
                 let flow = Simulation::new(&config("poiseuille", length)).expect("poiseuille");
@@ -88,25 +88,6 @@ fn systems() -> &'static Mutex<Vec<System>> {
             .collect();
         Mutex::new(systems)
     })
-}
-
-/// Preset `name`, optionally with the channel length and width changed (and then a shorter
-/// relaxation of the wall layers, to keep the set-up short, and the body force scaled by
-/// (20 / width)^2 for the same flow speed).
-fn config(name: &str, size: Option<(f64, f64)>) -> Config {
-    let mut c = preset(name).expect("preset exists");
-    if let Some((length, width)) = size {
-        c.geometry.length = length;
-        c.geometry.width = width;
-        c.geometry.wall_relaxation = 0.2;
-        // The same centre-line speed as the paper channel (u_max ~ g W^2).
-        c.dpd.body_force *= (20.0 / width) * (20.0 / width);
-    }
-    c
-}
-
-fn pool(threads: usize) -> ThreadPool {
-    ThreadPoolBuilder::new().num_threads(threads).build().expect("rayon pool")
 }
 
 /// Pair-pass settings as the simulation builds them for a channel at step `sim.step`.
