@@ -49,37 +49,40 @@ enum Mode {
     SideBySide,
 }
 
-/// One timed case: a channel and how it runs.
+/// One timed case: a channel, how it runs, and its own copies of the channel's simulation (one,
+/// or two side by side). Each case keeps its own, since a simulation's pair list is laid out for
+/// the thread count it was built on: a copy stepped in turn on one and two threads would pay for
+/// the change at the start of every sample.
 struct Case {
     label: String,
     /// Index into the channels.
     channel: usize,
     mode: Mode,
-}
-
-/// A channel's simulation, its twin for [`Mode::SideBySide`] and the steps per sample.
-struct Channel {
-    sims: [Simulation; 2],
+    sims: Vec<Simulation>,
+    /// Steps per sample (a multiple of [`STEPS_PER_CALL`]).
     steps: u64,
 }
 
 fn main() {
     let options = Options::parse(std::env::args().skip(1));
-    let mut channels: Vec<Channel> = CHANNELS
-        .iter()
-        .zip([options.small_steps, options.large_steps])
-        .map(|(&(label, size), steps)| {
-            let sim = Simulation::new(&config("poiseuille", size)).expect("poiseuille");
-            eprintln!("channel {label}: {} particles, {steps} steps per sample", sim.particles.len());
-            Channel { sims: [sim.clone(), sim], steps: steps.div_ceil(STEPS_PER_CALL) * STEPS_PER_CALL }
-        })
-        .collect();
     let modes = [(Mode::Threads(1), "1T"), (Mode::Threads(2), "2T"), (Mode::SideBySide, "2x1T side by side")];
-    let cases: Vec<Case> = (0..CHANNELS.len())
-        .flat_map(|channel| {
-            modes.map(|(mode, name)| Case { label: format!("{} {name}", CHANNELS[channel].0), channel, mode })
-        })
-        .collect();
+    let mut cases: Vec<Case> = Vec::new();
+    for (channel, (&(label, size), steps)) in
+        CHANNELS.iter().zip([options.small_steps, options.large_steps]).enumerate()
+    {
+        let sim = Simulation::new(&config("poiseuille", size)).expect("poiseuille");
+        eprintln!("channel {label}: {} particles, {steps} steps per sample", sim.particles.len());
+        for (mode, name) in modes {
+            let copies = if mode == Mode::SideBySide { 2 } else { 1 };
+            cases.push(Case {
+                label: format!("{label} {name}"),
+                channel,
+                mode,
+                sims: vec![sim.clone(); copies],
+                steps: steps.div_ceil(STEPS_PER_CALL) * STEPS_PER_CALL,
+            });
+        }
+    }
     let pools = [pool(1), pool(2)];
     // ns per particle-step, per round and case (side by side: the wall time of the two copies
     // over the particle-steps of both).
@@ -89,15 +92,14 @@ fn main() {
         let order: Vec<usize> =
             if round % 2 == 0 { (0..cases.len()).collect() } else { (0..cases.len()).rev().collect() };
         for k in order {
-            let case = &cases[k];
-            let channel = &mut channels[case.channel];
-            let particle_steps = (channel.sims[0].particles.len() as u64 * channel.steps) as f64;
-            let seconds = match case.mode {
+            let Case { mode, sims, steps, .. } = &mut cases[k];
+            let particle_steps = (sims[0].particles.len() as u64 * *steps) as f64;
+            let seconds = match *mode {
                 Mode::Threads(threads) => {
-                    pools[threads - 1].install(|| with_team(threads, || sample(&mut channel.sims[0], channel.steps)))
+                    pools[threads - 1].install(|| with_team(threads, || sample(&mut sims[0], *steps)))
                 }
                 // Both copies do the particle-steps of one.
-                Mode::SideBySide => 0.5 * side_by_side(&mut channel.sims, channel.steps),
+                Mode::SideBySide => 0.5 * side_by_side(sims, *steps),
             };
             times[k] = 1e9 * seconds / particle_steps;
         }
@@ -125,7 +127,8 @@ fn sample(sim: &mut Simulation, steps: u64) -> f64 {
 
 /// Seconds until both simulations have taken `steps` steps, each on its own thread (on a team of
 /// one), started together.
-fn side_by_side([first, second]: &mut [Simulation; 2], steps: u64) -> f64 {
+fn side_by_side(sims: &mut [Simulation], steps: u64) -> f64 {
+    let [first, second] = sims else { panic!("two copies side by side") };
     let start = Barrier::new(2);
     let timed = |sim: &mut Simulation| {
         with_team(1, || {
