@@ -11,7 +11,8 @@
 //!   `invalidate`; the cell list of width r_c + skin and the pair search). A run rebuilds every
 //!   few steps (the run summary prints how often), so this is not paid every step;
 //! - `pair_forces`: `interactions::pair_pass` without substrate (`poiseuille` state; the
-//!   reduction of the per-thread sums included, no body force);
+//!   reduction of the per-thread sums included, no body force), in the instruction set that
+//!   the simulation chose by timing its first passes (printed with the system's size);
 //! - `pair_forces_exchange`: `pair_pass` with `ExchangeParams::new(3.3, 0.0)` (`fig2` state,
 //!   substrate on); the substrate exchange costs the difference;
 //! - `integrate`: `integrate::predict` followed by `integrate::correct` on all particles as
@@ -48,7 +49,6 @@ use biofilm_dpd::interactions::{PassSettings, Workspace, pair_pass};
 use biofilm_dpd::neighbours::PairList;
 use biofilm_dpd::rng::Stream;
 use biofilm_dpd::sim::Simulation;
-use biofilm_dpd::simd::Instructions;
 use biofilm_dpd::state::ParticleKind;
 use biofilm_dpd::substrate::ExchangeParams;
 use biofilm_dpd::team::with_team;
@@ -72,16 +72,24 @@ fn systems() -> &'static Mutex<Vec<System>> {
         let systems = CHANNELS
             .into_iter()
             .map(|(label, length)| {
-                let flow = Simulation::new(&config("poiseuille", length)).expect("poiseuille");
+                let mut flow = Simulation::new(&config("poiseuille", length)).expect("poiseuille");
                 let mut growth_cfg = config("fig2", length);
                 growth_cfg.run.equilibration = 0.0;
                 let mut growth = Simulation::new(&growth_cfg).expect("fig2");
                 growth.advance();
                 assert!(growth.inoculated, "fig2 not inoculated on the first step");
+                // Steps until each has chosen the instruction set of its pair pass by timing
+                // (`simd::PassInstructions`), which the per-phase benchmarks then use too.
+                for sim in [&mut flow, &mut growth] {
+                    while sim.pass_instructions().is_none() {
+                        sim.advance();
+                    }
+                }
                 eprintln!(
-                    "system {label}: poiseuille {} particles, fig2 {} particles",
+                    "system {label}: poiseuille {} particles, fig2 {} particles, pair pass in {:?}",
                     flow.particles.len(),
-                    growth.particles.len()
+                    growth.particles.len(),
+                    flow.pass_instructions().expect("chosen")
                 );
                 System { label, flow, growth }
             })
@@ -102,7 +110,7 @@ fn settings<'a>(table: &'a PairTable, sim: &Simulation, exchange: Option<Exchang
         body_force: [0.0; ParticleKind::COUNT],
         store_forces: true,
         exchange_across_x: false,
-        instructions: Instructions::widest(),
+        instructions: sim.pass_instructions().expect("chosen when the system was built"),
     }
 }
 

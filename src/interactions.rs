@@ -263,8 +263,9 @@ pub struct PassSettings<'a> {
     /// the boundary is the inlet/outlet plane, where fresh fluid enters with the inlet
     /// concentration and the outlet has no diffusive flux back into the inlet.
     pub exchange_across_x: bool,
-    /// The instruction set the pass runs in: [`Instructions::widest`] in a run; any other the
-    /// CPU offers gives the same bits.
+    /// The instruction set the pass runs in: in a run, the variant of [`Instructions::widest`]
+    /// that its first passes found faster (`simd::PassInstructions`); any other the CPU offers
+    /// gives the same bits.
     pub instructions: Instructions,
 }
 
@@ -1028,6 +1029,18 @@ unsafe fn run_worker_avx512(worker: &mut Worker, job: Job) -> usize {
     run_worker::<Avx512Loops>(worker, job)
 }
 
+/// [`run_worker`] compiled for AVX-512 as [`run_worker_avx512`], but with the reads at the
+/// pairs' slots one pair at a time ([`ScalarLoops`]), for CPUs whose gathers are slow. The same
+/// bits as the portable build.
+///
+/// # Safety
+/// The CPU must support AVX-512 F, DQ, VL and BW ([`Instructions::Avx512WithoutGathers`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl,avx512bw")]
+unsafe fn run_worker_avx512_without_gathers(worker: &mut Worker, job: Job) -> usize {
+    run_worker::<ScalarLoops>(worker, job)
+}
+
 /// [`run_worker`] in the instruction set `settings.instructions`.
 fn run_worker_dispatch(worker: &mut Worker, job: Job) -> usize {
     match job.s.instructions {
@@ -1043,6 +1056,13 @@ fn run_worker_dispatch(worker: &mut Worker, job: Job) -> usize {
             assert!(Instructions::available().contains(&Instructions::Avx512), "the CPU lacks AVX-512");
             // SAFETY: AVX-512 support was just checked.
             unsafe { run_worker_avx512(worker, job) }
+        }
+        #[cfg(target_arch = "x86_64")]
+        Instructions::Avx512WithoutGathers => {
+            let available = Instructions::available().contains(&Instructions::Avx512WithoutGathers);
+            assert!(available, "the CPU lacks AVX-512");
+            // SAFETY: AVX-512 support was just checked.
+            unsafe { run_worker_avx512_without_gathers(worker, job) }
         }
         #[cfg(not(target_arch = "x86_64"))]
         _ => run_worker::<ScalarLoops>(worker, job),
