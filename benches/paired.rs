@@ -20,7 +20,8 @@
 //! A sample is `Simulation::advance_by(10)` repeated, ten steps per call as a run takes them
 //! between field samples (as `step_poiseuille` in the `step` benchmarks), on the `poiseuille`
 //! preset, with a `team::Team` of the case's threads installed as the `run` command does. A
-//! first round, not reported, warms each case up.
+//! first round, not reported, warms each case up (and steps it until its pair pass has chosen
+//! its instruction set by timing, `simd::PassInstructions`).
 
 mod common;
 
@@ -118,6 +119,11 @@ fn main() {
 
 /// Seconds that `steps` steps of `sim` take, in calls of [`STEPS_PER_CALL`].
 fn sample(sim: &mut Simulation, steps: u64) -> f64 {
+    // First (untimed, in the warm-up round) until the pair pass has chosen its instruction set
+    // (`simd::PassInstructions`), so that no timed sample holds passes of the trial.
+    while sim.pass_instructions().is_none() {
+        sim.advance();
+    }
     let start = Instant::now();
     for _ in 0..steps / STEPS_PER_CALL {
         sim.advance_by(STEPS_PER_CALL);
