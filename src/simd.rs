@@ -64,8 +64,8 @@ impl Instructions {
 /// Both give the same bits, so the choice (which may differ from run to run on a noisy machine)
 /// changes only the speed.
 ///
-/// Why: the gathers pay where the CPU runs them at their designed speed (about 15% of the pass
-/// on the development machine of session 20), and cost where microcode serialises them, as the
+/// Why: the gathers pay where the CPU runs them at their designed speed (a one-thread run 15%
+/// faster on the host of session 20, `paper/NOTES.md`), and cost where microcode serialises them, as the
 /// mitigation of Gather Data Sampling ("Downfall", 2023) does on Skylake to Ice Lake (a
 /// Skylake-SP VM: 17.6-21 ns per gather of 8 doubles; the pass about 16% faster without them).
 /// A micro-benchmark of gathers against scalar loads did not tell the two apart reliably; the
