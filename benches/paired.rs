@@ -99,7 +99,7 @@ fn main() {
                 Mode::Threads(threads) => {
                     pools[threads - 1].install(|| with_team(threads, || sample(&mut sims[0], *steps)))
                 }
-                // Both copies do the particle-steps of one.
+                // The two copies together take twice the particle-steps of one sample.
                 Mode::SideBySide => 0.5 * side_by_side(sims, *steps),
             };
             times[k] = 1e9 * seconds / particle_steps;
