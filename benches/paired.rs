@@ -3,7 +3,7 @@
 //! the ceiling that the machine leaves two threads at that moment: two independent copies of the
 //! simulation, one thread each, side by side, against one alone.
 //!
-//! Run with `cargo bench --bench paired` (options after `--`: `--rounds R`, default 15;
+//! Run with `cargo bench --bench paired` (options after `--`, see `-- --help`: `--rounds R`, default 15;
 //! `--small-steps N`, steps per sample of the paper channel, default 1,000; `--large-steps N`,
 //! steps per sample of the 10^6 channel, default 10).
 //!
@@ -30,7 +30,8 @@ use std::time::Instant;
 
 use biofilm_dpd::sim::Simulation;
 use biofilm_dpd::team::with_team;
-use common::{CHANNELS, config, pool};
+use clap::Parser;
+use common::{CHANNELS, config, pool, settle};
 use statrs::distribution::{Binomial, DiscreteCDF};
 
 /// Steps per call of `advance_by`: those between two field samples of a run.
@@ -65,7 +66,7 @@ struct Case {
 }
 
 fn main() {
-    let options = Options::parse(std::env::args().skip(1));
+    let options = Options::parse();
     let modes = [(Mode::Threads(1), "1T"), (Mode::Threads(2), "2T"), (Mode::SideBySide, "2x1T side by side")];
     let mut cases: Vec<Case> = Vec::new();
     for (channel, (&(label, size), steps)) in
@@ -119,11 +120,8 @@ fn main() {
 
 /// Seconds that `steps` steps of `sim` take, in calls of [`STEPS_PER_CALL`].
 fn sample(sim: &mut Simulation, steps: u64) -> f64 {
-    // First (untimed, in the warm-up round) until the pair pass has chosen its instruction set
-    // (`simd::PassInstructions`), so that no timed sample holds passes of the trial.
-    while sim.pass_instructions().is_none() {
-        sim.advance();
-    }
+    // First (untimed, in the warm-up round) so that no timed sample holds passes of the trial.
+    settle(sim);
     let start = Instant::now();
     for _ in 0..steps / STEPS_PER_CALL {
         sim.advance_by(STEPS_PER_CALL);
@@ -206,30 +204,18 @@ fn median_interval(sorted: &[f64], confidence: f64) -> (f64, f64) {
 }
 
 /// The command-line options (after `--`).
+#[derive(Parser)]
 struct Options {
-    rounds: usize,
+    /// Timed rounds (after one warm-up round).
+    #[arg(long, default_value_t = 15, value_parser = clap::value_parser!(u64).range(1..))]
+    rounds: u64,
+    /// Steps per sample of the paper channel (rounded up to a multiple of 10).
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
     small_steps: u64,
+    /// Steps per sample of the 10^6-particle channel (rounded up to a multiple of 10).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
     large_steps: u64,
-}
-
-impl Options {
-    fn parse(args: impl Iterator<Item = String>) -> Options {
-        let mut options = Options { rounds: 15, small_steps: 1000, large_steps: 10 };
-        let mut args = args;
-        while let Some(arg) = args.next() {
-            let mut value = |name: &str| -> u64 {
-                let v = args.next().unwrap_or_else(|| panic!("{name} needs a value"));
-                v.parse().ok().filter(|&v| v > 0).unwrap_or_else(|| panic!("{name} = {v:?}: a whole number >= 1"))
-            };
-            match arg.as_str() {
-                "--rounds" => options.rounds = value("--rounds") as usize,
-                "--small-steps" => options.small_steps = value("--small-steps"),
-                "--large-steps" => options.large_steps = value("--large-steps"),
-                // Cargo passes `--bench` to every bench target.
-                "--bench" => {}
-                other => panic!("unknown option {other:?} (known: --rounds, --small-steps, --large-steps)"),
-            }
-        }
-        options
-    }
+    /// Passed by cargo to every bench target; ignored.
+    #[arg(long, hide = true)]
+    bench: bool,
 }

@@ -38,7 +38,7 @@
 
 mod common;
 
-use common::{CHANNELS, config, pool};
+use common::{CHANNELS, config, pool, settle};
 use std::hint::black_box;
 use std::sync::{Mutex, OnceLock};
 use std::time::Duration;
@@ -80,11 +80,8 @@ fn systems() -> &'static Mutex<Vec<System>> {
                 assert!(growth.inoculated, "fig2 not inoculated on the first step");
                 // Steps until each has chosen the instruction set of its pair pass by timing
                 // (`simd::PassInstructions`), which the per-phase benchmarks then use too.
-                for sim in [&mut flow, &mut growth] {
-                    while sim.pass_instructions().is_none() {
-                        sim.advance();
-                    }
-                }
+                settle(&mut flow);
+                settle(&mut growth);
                 eprintln!(
                     "system {label}: poiseuille {} particles, fig2 {} particles, pair pass in {:?}",
                     flow.particles.len(),
