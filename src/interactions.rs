@@ -398,23 +398,14 @@ fn gather_pairs<L: SlotLoops>(
     let (id, kind, c_s, x) = (&p.id[..n], &p.kind[..n], p.c_s, p.x);
     let padded = m.next_multiple_of(LANES);
     let Batch { a, b, dx, dy, lo, hi, dvx, dvy, pair_kinds, force, exchange, strength, bond, c_a, c_b, .. } = batch;
-    let pair_kinds = &mut pair_kinds[..m];
     let (a, b) = (&a[..m], &b[..m]);
     let (lo, hi, dvx, dvy) = (&mut lo[..padded], &mut hi[..padded], &mut dvx[..padded], &mut dvy[..padded]);
     let (force, exchange, strength) = (&mut force[..padded], &mut exchange[..padded], &mut strength[..padded]);
     let (bond, c_a, c_b) = (&mut bond[..padded], &mut c_a[..padded], &mut c_b[..padded]);
     // Several short loops rather than one: each keeps its few arrays in registers.
-    L::ids_and_velocities((a, b), id, vel, (lo, hi, dvx, dvy));
-    for k in 0..m {
-        let (a, b) = (a[k] as usize, b[k] as usize);
-        debug_assert!(a < n && b < n);
-        // SAFETY: every slot of the batch comes from a list built for these `n` particles
-        // (`pair_pass` checks the count).
-        let q = unsafe { *kind.get_unchecked(a) as usize * ParticleKind::COUNT + *kind.get_unchecked(b) as usize };
-        pair_kinds[k] = q as u8;
-        force[k] = t.force[q];
-        strength[k] = t.a[q];
-    }
+    let fields = PairFields { lo, hi, dvx, dvy, pair_kinds: &mut pair_kinds[..padded], force, strength };
+    L::ids_velocities_and_kinds((a, b), (id, kind), vel, t, fields);
+    let pair_kinds = &pair_kinds[..m];
     if t.bonds {
         for k in 0..m {
             bond[k] = t.bond[pair_kinds[k] as usize];
@@ -587,6 +578,21 @@ fn gather_within_cutoff<const PERIODIC_Y: bool>(
     n
 }
 
+/// What [`SlotLoops::ids_velocities_and_kinds`] writes per pair (a, b) of a batch.
+struct PairFields<'b> {
+    /// The ids id[a] and id[b].
+    lo: &'b mut [u32],
+    hi: &'b mut [u32],
+    /// The velocity differences v[a] - v[b] [r_c / time].
+    dvx: &'b mut [f64],
+    dvy: &'b mut [f64],
+    /// The index 3 kind[a] + kind[b] of the [`LaneTable`].
+    pair_kinds: &'b mut [u8],
+    /// Whether the pair exerts a force, and its conservative strength S_ab [energy / r_c].
+    force: &'b mut [bool],
+    strength: &'b mut [f64],
+}
+
 /// The pass's loops that read the particles at the slots of its pairs (gathers), in one
 /// instruction set: [`ScalarLoops`] or [`Avx512Loops`], which give the same bits.
 trait SlotLoops {
@@ -599,14 +605,15 @@ trait SlotLoops {
         domain: &Domain,
     ) -> usize;
 
-    /// For the pairs of slots (`a`, `b`): the ids `lo` = id[a], `hi` = id[b] and the velocity
-    /// differences `dvx`, `dvy` = v[a] - v[b] (of `vel`) [r_c / time]. `lo`, `hi`, `dvx` and `dvy`
-    /// may be written past `a.len()` up to the next multiple of 8 (padding, set afterwards).
-    fn ids_and_velocities(
+    /// For the pairs of slots (`a`, `b`), the [`PairFields`]: ids, velocity differences (of
+    /// `vel`) and what `table` gives for the pair's kinds (of `kind`). The fields may be written
+    /// past `a.len()` up to the next multiple of 8 (padding, set afterwards).
+    fn ids_velocities_and_kinds(
         slots: (&[u32], &[u32]),
-        id: &[u32],
+        particles: (&[u32], &[ParticleKind]),
         vel: Velocities,
-        out: (&mut [u32], &mut [u32], &mut [f64], &mut [f64]),
+        table: &LaneTable,
+        out: PairFields,
     );
 
     /// For the pairs of slots (`a`, `b`) of kinds `pair_kinds`: whether each exchanges substrate
@@ -641,14 +648,16 @@ impl SlotLoops for ScalarLoops {
     }
 
     #[inline(always)]
-    fn ids_and_velocities(
+    fn ids_velocities_and_kinds(
         (a, b): (&[u32], &[u32]),
-        id: &[u32],
+        (id, kind): (&[u32], &[ParticleKind]),
         (vx, vy): Velocities,
-        (lo, hi, dvx, dvy): (&mut [u32], &mut [u32], &mut [f64], &mut [f64]),
+        t: &LaneTable,
+        PairFields { lo, hi, dvx, dvy, pair_kinds, force, strength }: PairFields,
     ) {
         let m = a.len();
         assert!(b.len() == m && lo.len() >= m && hi.len() >= m && dvx.len() >= m && dvy.len() >= m);
+        assert!(pair_kinds.len() >= m && force.len() >= m && strength.len() >= m && kind.len() == id.len());
         for k in 0..m {
             let (a, b) = (a[k] as usize, b[k] as usize);
             debug_assert!(a < id.len() && b < id.len());
@@ -661,6 +670,14 @@ impl SlotLoops for ScalarLoops {
                 dvx[k] = vx.read(a) - vx.read(b);
                 dvy[k] = vy.read(a) - vy.read(b);
             }
+        }
+        for k in 0..m {
+            let (a, b) = (a[k] as usize, b[k] as usize);
+            // SAFETY: as above.
+            let q = unsafe { *kind.get_unchecked(a) as usize * ParticleKind::COUNT + *kind.get_unchecked(b) as usize };
+            pair_kinds[k] = q as u8;
+            force[k] = t.force[q];
+            strength[k] = t.a[q];
         }
     }
     #[inline(always)]
@@ -680,13 +697,16 @@ impl SlotLoops for ScalarLoops {
     }
 }
 
-/// The slot loops in AVX-512 vectors of 8 pairs: gathers, and compress for the filter. Only
-/// [`run_worker_avx512`] uses them, once the CPU's support is checked.
+/// The slot loops in AVX-512 vectors of 8 pairs, with compress for the filter; the particles at
+/// the 8 slots of a vector are read by one gather instruction where `GATHERS`, else by 8 scalar
+/// loads put together into the vector ([`read_f64_lanes`], [`read_u32_lanes`]), for CPUs whose
+/// microcode serialises gathers. Only [`run_worker_avx512`] and
+/// [`run_worker_avx512_without_gathers`] use them, once the CPU's support is checked.
 #[cfg(target_arch = "x86_64")]
-struct Avx512Loops;
+struct Avx512Loops<const GATHERS: bool>;
 
 #[cfg(target_arch = "x86_64")]
-impl SlotLoops for Avx512Loops {
+impl<const GATHERS: bool> SlotLoops for Avx512Loops<GATHERS> {
     #[inline(always)]
     fn within_cutoff(
         batch: &mut Batch,
@@ -694,21 +714,22 @@ impl SlotLoops for Avx512Loops {
         positions: (SharedSlice<f64>, SharedSlice<f64>),
         domain: &Domain,
     ) -> usize {
-        // SAFETY: used only in `run_worker_avx512`, on a CPU with AVX-512; every entry is a slot
+        // SAFETY: used only in `run_worker_avx512*`, on a CPU with AVX-512; every entry is a slot
         // of the particles (`pair_pass` checks the list's count), none of which the pass writes.
-        unsafe { within_cutoff_avx512(batch, entries, positions, domain) }
+        unsafe { within_cutoff_avx512::<GATHERS>(batch, entries, positions, domain) }
     }
 
     #[inline(always)]
-    fn ids_and_velocities(
+    fn ids_velocities_and_kinds(
         slots: (&[u32], &[u32]),
-        id: &[u32],
+        particles: (&[u32], &[ParticleKind]),
         vel: Velocities,
-        out: (&mut [u32], &mut [u32], &mut [f64], &mut [f64]),
+        table: &LaneTable,
+        out: PairFields,
     ) {
-        // SAFETY: used only in `run_worker_avx512`, on a CPU with AVX-512; the slots come from a
+        // SAFETY: used only in `run_worker_avx512*`, on a CPU with AVX-512; the slots come from a
         // list built for these particles (`pair_pass` checks the count).
-        unsafe { ids_and_velocities_avx512(slots, id, vel, out) }
+        unsafe { ids_velocities_and_kinds_avx512::<GATHERS>(slots, particles, vel, table, out) }
     }
 
     #[inline(always)]
@@ -719,14 +740,14 @@ impl SlotLoops for Avx512Loops {
         rule: (&[bool; PAIRS_OF_KINDS], bool),
         out: (&mut [bool], &mut [f64], &mut [f64]),
     ) {
-        // SAFETY: as for `ids_and_velocities`.
-        unsafe { concentrations_avx512(pairs, c_s, positions, rule, out) }
+        // SAFETY: as for `ids_velocities_and_kinds`.
+        unsafe { concentrations_avx512::<GATHERS>(pairs, c_s, positions, rule, out) }
     }
 }
 
 /// [`SlotLoops::concentrations`] in AVX-512 vectors of 8 pairs: the rule of the pair's kinds read
-/// from a bit mask, positions and concentrations gathered, the same comparisons as
-/// [`gather_concentrations`].
+/// from a bit mask, positions and concentrations read at the slots (gathered where `GATHERS`), the
+/// same comparisons as [`gather_concentrations`].
 ///
 /// # Safety
 /// The CPU must support AVX-512F, VL and BW; every slot is below the number of particles, and no
@@ -734,7 +755,7 @@ impl SlotLoops for Avx512Loops {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512bw")]
 #[inline]
-unsafe fn concentrations_avx512(
+unsafe fn concentrations_avx512<const GATHERS: bool>(
     ((a, b), pair_kinds): ((&[u32], &[u32]), &[u8]),
     c_s: SharedSlice<f64>,
     (x, domain): (SharedSlice<f64>, &Domain),
@@ -753,26 +774,25 @@ unsafe fn concentrations_avx512(
     let (rule, one) = (_mm256_set1_epi32(rule as i32), _mm256_set1_epi32(1));
     let (lx, half_x, neg_half_x) =
         (_mm512_set1_pd(domain.lx), _mm512_set1_pd(0.5 * domain.lx), _mm512_set1_pd(-0.5 * domain.lx));
-    let zero = _mm512_setzero_pd();
     for_each_slot_vector(a, b, |k, lanes, sa, sb| {
-        // SAFETY (this block): the masked load reads entries k..m; the gathers read the slots
-        // loaded (the caller's promise); the stores write entries k..k + 8 <= `whole`, inside the
-        // outputs by the assertions.
+        // SAFETY (this block): the masked load reads entries k..m; the reads at the slots read
+        // slots loaded (the caller's promise) or 0 past the end; the stores write entries
+        // k..k + 8 <= `whole`, inside the outputs by the assertions.
         unsafe {
             let kinds =
                 _mm256_cvtepu8_epi32(_mm_maskz_loadu_epi8(u16::from(lanes), pair_kinds.as_ptr().add(k) as *const i8));
             let allowed = _mm256_and_si256(_mm256_srlv_epi32(rule, kinds), one);
             let mut exchanges = _mm256_mask_test_epi32_mask(lanes, allowed, allowed);
             if !across_x {
-                let x_a = _mm512_mask_i32gather_pd::<8>(zero, lanes, sa, x.as_ptr());
-                let x_b = _mm512_mask_i32gather_pd::<8>(zero, lanes, sb, x.as_ptr());
+                let x_a = read_f64_lanes::<GATHERS>(lanes, sa, x.as_ptr());
+                let x_b = read_f64_lanes::<GATHERS>(lanes, sb, x.as_ptr());
                 let raw_dx = _mm512_sub_pd(x_a, x_b);
                 // The minimum image, as the filter took it, moved the pair.
                 let image = image_avx512(raw_dx, lx, half_x, neg_half_x);
                 exchanges &= _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(image, raw_dx);
             }
-            let c_sa = _mm512_mask_i32gather_pd::<8>(zero, exchanges, sa, c_s.as_ptr());
-            let c_sb = _mm512_mask_i32gather_pd::<8>(zero, exchanges, sb, c_s.as_ptr());
+            let c_sa = read_f64_lanes::<GATHERS>(exchanges, sa, c_s.as_ptr());
+            let c_sb = read_f64_lanes::<GATHERS>(exchanges, sb, c_s.as_ptr());
             _mm512_storeu_pd(c_a.as_mut_ptr().add(k), c_sa);
             _mm512_storeu_pd(c_b.as_mut_ptr().add(k), c_sb);
             // 0 or 1 per lane, the bytes of `bool`.
@@ -782,51 +802,76 @@ unsafe fn concentrations_avx512(
     });
 }
 
-/// [`SlotLoops::ids_and_velocities`] in AVX-512 vectors of 8 pairs: ids and velocities gathered,
-/// the differences in the same IEEE arithmetic as [`ScalarLoops`].
+/// [`SlotLoops::ids_velocities_and_kinds`] in AVX-512 vectors of 8 pairs: ids, velocities and
+/// kinds read at the slots (ids and velocities gathered where `GATHERS`), the differences in the
+/// same IEEE arithmetic as [`ScalarLoops`], the force rule of the kinds read from a bit mask and
+/// the strength from the table in two vectors.
 ///
 /// # Safety
-/// The CPU must support AVX-512F and AVX-512VL; every slot is below `id.len()`, and no thread
-/// writes the velocities at the slots during the pass.
+/// The CPU must support AVX-512F, VL and BW; every slot is below `id.len()` = `kind.len()`, and no
+/// thread writes the velocities at the slots during the pass.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl")]
+#[target_feature(enable = "avx512f,avx512vl,avx512bw")]
 #[inline]
-unsafe fn ids_and_velocities_avx512(
+unsafe fn ids_velocities_and_kinds_avx512<const GATHERS: bool>(
     (a, b): (&[u32], &[u32]),
-    id: &[u32],
+    (id, kind): (&[u32], &[ParticleKind]),
     (vx, vy): Velocities,
-    (lo, hi, dvx, dvy): (&mut [u32], &mut [u32], &mut [f64], &mut [f64]),
+    t: &LaneTable,
+    PairFields { lo, hi, dvx, dvy, pair_kinds, force, strength }: PairFields,
 ) {
     use crate::simd::for_each_slot_vector;
     use std::arch::x86_64::*;
     let m = a.len();
     let whole = m.next_multiple_of(8);
     assert!(b.len() == m && lo.len() >= whole && hi.len() >= whole && dvx.len() >= whole && dvy.len() >= whole);
+    assert!(pair_kinds.len() >= whole && force.len() >= whole && strength.len() >= whole);
     let n = id.len();
-    assert!(vx.slot_count() == n && vy.slot_count() == n && n <= i32::MAX as usize);
-    let (zero, zero_ids) = (_mm512_setzero_pd(), _mm256_setzero_si256());
+    assert!(kind.len() == n && vx.slot_count() == n && vy.slot_count() == n && n <= i32::MAX as usize);
+    // Bit q: whether a pair of kinds q exerts a force; the strengths of the 9 pairs of kinds in
+    // the first of 16 lanes of two vectors.
+    let rule = t.force.iter().enumerate().fold(0u32, |bits, (q, &f)| bits | (u32::from(f) << q));
+    let (rule, one) = (_mm256_set1_epi32(rule as i32), _mm256_set1_epi32(1));
+    const { assert!(PAIRS_OF_KINDS <= 16) };
+    let mut strengths = [0.0; 16];
+    strengths[..PAIRS_OF_KINDS].copy_from_slice(&t.a);
+    // SAFETY: the loads read the 16 entries of `strengths`.
+    let (strengths_low, strengths_high) =
+        unsafe { (_mm512_loadu_pd(strengths.as_ptr()), _mm512_loadu_pd(strengths.as_ptr().add(8))) };
+    let kinds = kind.as_ptr() as *const u8;
     for_each_slot_vector(a, b, |k, lanes, sa, sb| {
-        // SAFETY (this block): the gathers read the slots loaded, below n (the caller's promise);
-        // the stores write entries k..k + 8 <= `whole`, inside the outputs by the assertion.
+        // SAFETY (this block): the reads at the slots read the slots loaded, below n (the
+        // caller's promise), or 0 past the end (`ParticleKind` is a `u8`); the stores write
+        // entries k..k + 8 <= `whole`, inside the outputs by the assertions.
         unsafe {
-            let id_a = _mm256_mmask_i32gather_epi32::<4>(zero_ids, lanes, sa, id.as_ptr() as *const i32);
-            let id_b = _mm256_mmask_i32gather_epi32::<4>(zero_ids, lanes, sb, id.as_ptr() as *const i32);
-            let vx_a = _mm512_mask_i32gather_pd::<8>(zero, lanes, sa, vx.as_ptr());
-            let vx_b = _mm512_mask_i32gather_pd::<8>(zero, lanes, sb, vx.as_ptr());
-            let vy_a = _mm512_mask_i32gather_pd::<8>(zero, lanes, sa, vy.as_ptr());
-            let vy_b = _mm512_mask_i32gather_pd::<8>(zero, lanes, sb, vy.as_ptr());
+            let id_a = read_u32_lanes::<GATHERS>(lanes, sa, id.as_ptr());
+            let id_b = read_u32_lanes::<GATHERS>(lanes, sb, id.as_ptr());
+            let vx_a = read_f64_lanes::<GATHERS>(lanes, sa, vx.as_ptr());
+            let vx_b = read_f64_lanes::<GATHERS>(lanes, sb, vx.as_ptr());
+            let vy_a = read_f64_lanes::<GATHERS>(lanes, sa, vy.as_ptr());
+            let vy_b = read_f64_lanes::<GATHERS>(lanes, sb, vy.as_ptr());
             _mm256_storeu_si256(lo.as_mut_ptr().add(k) as *mut __m256i, id_a);
             _mm256_storeu_si256(hi.as_mut_ptr().add(k) as *mut __m256i, id_b);
             _mm512_storeu_pd(dvx.as_mut_ptr().add(k), _mm512_sub_pd(vx_a, vx_b));
             _mm512_storeu_pd(dvy.as_mut_ptr().add(k), _mm512_sub_pd(vy_a, vy_b));
+            let (kind_a, kind_b) = (read_u8_lanes(sa, kinds), read_u8_lanes(sb, kinds));
+            // 3 kind_a + kind_b (ParticleKind::COUNT = 3), below 16.
+            const { assert!(ParticleKind::COUNT == 3) };
+            let q = _mm256_add_epi32(_mm256_add_epi32(kind_a, _mm256_add_epi32(kind_a, kind_a)), kind_b);
+            _mm_storel_epi64(pair_kinds.as_mut_ptr().add(k) as *mut __m128i, _mm256_cvtepi32_epi8(q));
+            // 0 or 1 per lane, the bytes of `bool`.
+            let forces = _mm256_and_si256(_mm256_srlv_epi32(rule, q), one);
+            _mm_storel_epi64(force.as_mut_ptr().add(k) as *mut __m128i, _mm256_cvtepi32_epi8(forces));
+            let s = _mm512_permutex2var_pd(strengths_low, _mm512_cvtepu32_epi64(q), strengths_high);
+            _mm512_storeu_pd(strength.as_mut_ptr().add(k), s);
         }
     });
 }
 
 /// [`gather_within_cutoff`] in AVX-512 vectors of 8 listed pairs, with the same arithmetic (so
 /// the same pairs, in the same order, with the same separations): the positions of both slots
-/// are gathered, and the pairs within r_c are compressed to the front of vectors that are stored
-/// whole at the count.
+/// are read (gathered where `GATHERS`), and the pairs within r_c are compressed to the front of
+/// vectors that are stored whole at the count.
 ///
 /// # Safety
 /// The CPU must support AVX-512F and AVX-512VL; every entry must be a slot of the positions, none
@@ -834,7 +879,7 @@ unsafe fn ids_and_velocities_avx512(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl")]
 #[inline]
-unsafe fn within_cutoff_avx512(
+unsafe fn within_cutoff_avx512<const GATHERS: bool>(
     batch: &mut Batch,
     entries: [&[u32]; 2],
     (x, y): (SharedSlice<f64>, SharedSlice<f64>),
@@ -853,18 +898,16 @@ unsafe fn within_cutoff_avx512(
         (_mm512_set1_pd(domain.lx), _mm512_set1_pd(0.5 * domain.lx), _mm512_set1_pd(-0.5 * domain.lx));
     let (ly, half_y, neg_half_y) =
         (_mm512_set1_pd(domain.ly), _mm512_set1_pd(0.5 * domain.ly), _mm512_set1_pd(-0.5 * domain.ly));
-    let (zero, one) = (_mm512_setzero_pd(), _mm512_set1_pd(1.0));
+    let one = _mm512_set1_pd(1.0);
     let (px, py) = (x.as_ptr(), y.as_ptr());
     let mut n = 0;
     for_each_slot_vector(first, second, |_, lanes, a, b| {
-        // SAFETY (this block): the gathers read slots of the positions (the caller's promise) in
-        // the lanes loaded; the stores write 8 entries from n <= k, inside the batch by the
-        // assertions above.
+        // SAFETY (this block): the reads at the slots read slots of the positions (the caller's
+        // promise) or 0 past the end; the stores write 8 entries from n <= k, inside the batch by
+        // the assertions above.
         unsafe {
-            let (x_a, x_b) =
-                (_mm512_mask_i32gather_pd::<8>(zero, lanes, a, px), _mm512_mask_i32gather_pd::<8>(zero, lanes, b, px));
-            let (y_a, y_b) =
-                (_mm512_mask_i32gather_pd::<8>(zero, lanes, a, py), _mm512_mask_i32gather_pd::<8>(zero, lanes, b, py));
+            let (x_a, x_b) = (read_f64_lanes::<GATHERS>(lanes, a, px), read_f64_lanes::<GATHERS>(lanes, b, px));
+            let (y_a, y_b) = (read_f64_lanes::<GATHERS>(lanes, a, py), read_f64_lanes::<GATHERS>(lanes, b, py));
             let dx = image_avx512(_mm512_sub_pd(x_a, x_b), lx, half_x, neg_half_x);
             let raw_dy = _mm512_sub_pd(y_a, y_b);
             let dy = if domain.periodic_y { image_avx512(raw_dy, ly, half_y, neg_half_y) } else { raw_dy };
@@ -878,6 +921,93 @@ unsafe fn within_cutoff_avx512(
         }
     });
     n
+}
+
+/// The f64 at each of the 8 `slots` of `base`, 0 in the lanes outside `lanes`: one gather
+/// instruction where `GATHERS`, else 8 scalar loads put together into the vector (two per 128-bit
+/// part, then the parts inserted), which is faster where microcode serialises gathers (the
+/// mitigation of Gather Data Sampling on Skylake to Ice Lake).
+///
+/// # Safety
+/// The CPU must support AVX-512F and AVX-512VL. Every lane's slot, inside `lanes` or not, must be
+/// an index of the array at `base`, none of which any thread writes during the call (the slot
+/// vectors of [`crate::simd::for_each_slot_vector`] hold 0 past the end).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl")]
+#[inline]
+unsafe fn read_f64_lanes<const GATHERS: bool>(
+    lanes: std::arch::x86_64::__mmask8,
+    slots: std::arch::x86_64::__m256i,
+    base: *const f64,
+) -> std::arch::x86_64::__m512d {
+    use std::arch::x86_64::*;
+    // SAFETY (this block): every lane's slot indexes `base` (the caller's promise).
+    unsafe {
+        if GATHERS {
+            return _mm512_mask_i32gather_pd::<8>(_mm512_setzero_pd(), lanes, slots, base);
+        }
+        let mut s = [0u32; 8];
+        _mm256_storeu_si256(s.as_mut_ptr() as *mut __m256i, slots);
+        let at = |l: usize| base.add(s[l] as usize);
+        let pair = |l: usize| _mm_loadh_pd(_mm_load_sd(at(l)), at(l + 1));
+        let low = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(pair(0)), pair(2));
+        let high = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(pair(4)), pair(6));
+        _mm512_maskz_mov_pd(lanes, _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(low), high))
+    }
+}
+
+/// The u32 at each of the 8 `slots` of `base`, 0 in the lanes outside `lanes`, as
+/// [`read_f64_lanes`] reads f64.
+///
+/// # Safety
+/// As for [`read_f64_lanes`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl")]
+#[inline]
+unsafe fn read_u32_lanes<const GATHERS: bool>(
+    lanes: std::arch::x86_64::__mmask8,
+    slots: std::arch::x86_64::__m256i,
+    base: *const u32,
+) -> std::arch::x86_64::__m256i {
+    use std::arch::x86_64::*;
+    // SAFETY (this block): every lane's slot indexes `base` (the caller's promise).
+    unsafe {
+        if GATHERS {
+            return _mm256_mmask_i32gather_epi32::<4>(_mm256_setzero_si256(), lanes, slots, base as *const i32);
+        }
+        let mut s = [0u32; 8];
+        _mm256_storeu_si256(s.as_mut_ptr() as *mut __m256i, slots);
+        let at = |l: usize| *base.add(s[l] as usize) as i32;
+        let quad = |l: usize| {
+            let v = _mm_insert_epi32::<1>(_mm_cvtsi32_si128(at(l)), at(l + 1));
+            _mm_insert_epi32::<3>(_mm_insert_epi32::<2>(v, at(l + 2)), at(l + 3))
+        };
+        _mm256_maskz_mov_epi32(lanes, _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(quad(0)), quad(4)))
+    }
+}
+
+/// The byte at each of the 8 `slots` of `base`, widened to u32, by 8 scalar loads put together
+/// into the vector (there is no gather of bytes).
+///
+/// # Safety
+/// The CPU must support AVX-512F and AVX-512VL. Every lane's slot must be an index of the array
+/// at `base`, none of which any thread writes during the call.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl")]
+#[inline]
+unsafe fn read_u8_lanes(slots: std::arch::x86_64::__m256i, base: *const u8) -> std::arch::x86_64::__m256i {
+    use std::arch::x86_64::*;
+    // SAFETY (this block): every lane's slot indexes `base` (the caller's promise).
+    unsafe {
+        let mut s = [0u32; 8];
+        _mm256_storeu_si256(s.as_mut_ptr() as *mut __m256i, slots);
+        let at = |l: usize| i32::from(*base.add(s[l] as usize));
+        let quad = |l: usize| {
+            let v = _mm_insert_epi32::<1>(_mm_cvtsi32_si128(at(l)), at(l + 1));
+            _mm_insert_epi32::<3>(_mm_insert_epi32::<2>(v, at(l + 2)), at(l + 3))
+        };
+        _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(quad(0)), quad(4))
+    }
 }
 
 /// The blocks of the list that two workers share out: those of two adjacent segments (one, for
@@ -1026,19 +1156,19 @@ unsafe fn run_worker_avx2(worker: &mut Worker, job: Job) -> usize {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl,avx512bw")]
 unsafe fn run_worker_avx512(worker: &mut Worker, job: Job) -> usize {
-    run_worker::<Avx512Loops>(worker, job)
+    run_worker::<Avx512Loops<true>>(worker, job)
 }
 
 /// [`run_worker`] compiled for AVX-512 as [`run_worker_avx512`], but with the reads at the
-/// pairs' slots one pair at a time ([`ScalarLoops`]), for CPUs whose gathers are slow. The same
-/// bits as the portable build.
+/// pairs' slots as 8 scalar loads put together into each vector (`Avx512Loops<false>`), for CPUs
+/// whose gathers are slow. The same bits as the portable build.
 ///
 /// # Safety
 /// The CPU must support AVX-512 F, DQ, VL and BW ([`Instructions::Avx512WithoutGathers`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl,avx512bw")]
 unsafe fn run_worker_avx512_without_gathers(worker: &mut Worker, job: Job) -> usize {
-    run_worker::<ScalarLoops>(worker, job)
+    run_worker::<Avx512Loops<false>>(worker, job)
 }
 
 /// [`run_worker`] in the instruction set `settings.instructions`.
