@@ -412,7 +412,7 @@ fn gather_pairs<L: SlotLoops>(
         }
     }
     if s.exchange.is_some() {
-        let pairs = ((a, b), &*pair_kinds);
+        let pairs = ((a, b), pair_kinds);
         L::concentrations(pairs, c_s, (x, domain), (&t.exchange, s.exchange_across_x), (exchange, c_a, c_b));
     }
     for k in m..padded {
