@@ -119,8 +119,9 @@ fn lanes<T: Copy>(v: &[T], first: usize) -> &[T; LANES] {
 struct WorkerSums {
     /// Slots its blocks touch in this pass.
     window: Range<usize>,
-    fx: Vec<i64>,
-    fy: Vec<i64>,
+    /// The force sums, x and y of slot s at 2 s and 2 s + 1 (so that a pair adds to both in one
+    /// 128-bit read-modify-write per particle, [`scatter_sums`]).
+    force: Vec<i64>,
     dc: Vec<i64>,
     /// The slots that may hold sums of forces, and of exchange rates: the window of the last
     /// pass (that exchanged substrate) less the slots the adding-up set back to 0.
@@ -142,12 +143,11 @@ impl WorkerSums {
     /// Makes every sum 0 for a pass over `n` particles: only what the last pass left is
     /// cleared. The window is empty until blocks widen it ([`Self::widen`]).
     fn reset(&mut self, n: usize, substrate: bool) {
-        if self.fx.len() != n || self.fy.len() != n {
-            (self.fx, self.fy) = (vec![0; n], vec![0; n]);
+        if self.force.len() != 2 * n {
+            self.force = vec![0; 2 * n];
         } else {
             for part in self.dirty.clone() {
-                self.fx[part.clone()].fill(0);
-                self.fy[part].fill(0);
+                self.force[2 * part.start..2 * part.end].fill(0);
             }
         }
         self.dirty = [0..0, 0..0];
@@ -191,17 +191,17 @@ impl WorkerSums {
 struct SharedSums<'a> {
     /// The worker's window (first and last slot + 1).
     window: (usize, usize),
-    fx: SharedSlice<'a, i64>,
-    fy: SharedSlice<'a, i64>,
+    /// x and y interleaved, as [`WorkerSums::force`].
+    force: SharedSlice<'a, i64>,
     dc: SharedSlice<'a, i64>,
 }
 
 impl<'a> SharedSums<'a> {
     /// The sums of a worker whose pass is done.
     fn of(sums: &'a mut WorkerSums) -> SharedSums<'a> {
-        let WorkerSums { window, fx, fy, dc, .. } = sums;
-        let (fx, fy, dc) = (SharedSlice::new(fx), SharedSlice::new(fy), SharedSlice::new(dc));
-        SharedSums { window: (window.start, window.end), fx, fy, dc }
+        let WorkerSums { window, force, dc, .. } = sums;
+        let (force, dc) = (SharedSlice::new(force), SharedSlice::new(dc));
+        SharedSums { window: (window.start, window.end), force, dc }
     }
 
     /// The slots of the window within `slots`.
@@ -230,7 +230,7 @@ fn overlap(a: &Range<usize>, b: &Range<usize>) -> Range<usize> {
 pub struct Workspace {
     workers: Vec<Worker>,
     /// Per chunk, the workers' fixed-point sums added for one piece of its slots (scratch of
-    /// the final sum).
+    /// the final sum; room for the forces, x and y interleaved).
     total: Vec<i64>,
     /// Per chunk, the forces of one piece when they are not stored (x, then y; see
     /// [`PassSettings::store_forces`]).
@@ -503,21 +503,16 @@ fn evaluate_lanes(batch: &mut Batch, first: usize, s: &PassSettings, t: &LaneTab
 #[inline(always)]
 fn scatter_sums(sums: &mut WorkerSums, batch: &Batch, substrate: bool) {
     let m = batch.len;
-    let n = sums.fx.len();
+    let n = sums.force.len() / 2;
     let (a, b) = (&batch.a[..m], &batch.b[..m]);
     let (qx, qy) = (&batch.qx[..m], &batch.qy[..m]);
-    let (sum_x, sum_y) = (&mut sums.fx[..n], &mut sums.fy[..n]);
+    let force = &mut sums.force[..2 * n];
     for k in 0..m {
         let (sa, sb) = (a[k] as usize, b[k] as usize);
-        debug_assert!(sums.window.contains(&sa) && sums.window.contains(&sb));
+        debug_assert!(sums.window.contains(&sa) && sums.window.contains(&sb) && sa < n && sb < n);
         // SAFETY: the slots come from a list built for these particles (`pair_pass` checks the
-        // count), and the sums hold one entry per particle (`WorkerSums::reset`).
-        unsafe {
-            *sum_x.get_unchecked_mut(sa) += qx[k];
-            *sum_y.get_unchecked_mut(sa) += qy[k];
-            *sum_x.get_unchecked_mut(sb) -= qx[k];
-            *sum_y.get_unchecked_mut(sb) -= qy[k];
-        }
+        // count), and the sums hold two entries per particle (`WorkerSums::reset`).
+        unsafe { add_and_subtract(force.as_mut_ptr(), (sa, sb), (qx[k], qy[k])) };
     }
     if substrate {
         let (qc, sum_c) = (&batch.qc[..m], &mut sums.dc[..n]);
@@ -529,6 +524,33 @@ fn scatter_sums(sums: &mut WorkerSums, batch: &Batch, substrate: bool) {
                 *sum_c.get_unchecked_mut(sb) -= qc[k];
             }
         }
+    }
+}
+
+/// Adds the force `q` = (x, y) to the interleaved sums `force` of slot `a` and subtracts it from
+/// those of slot `b`: on x86-64 one 128-bit read-modify-write per slot (SSE2, which every x86-64
+/// CPU has), which halves the stores of the scatter.
+///
+/// # Safety
+/// `force` must point at 2 n sums with `a`, `b` < n, which no other thread reads or writes.
+#[inline(always)]
+unsafe fn add_and_subtract(force: *mut i64, (a, b): (usize, usize), q: (i64, i64)) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: entries 2 a, 2 a + 1, 2 b and 2 b + 1 lie inside `force` (the caller's promise).
+    unsafe {
+        use std::arch::x86_64::*;
+        let q = _mm_set_epi64x(q.1, q.0);
+        let (at_a, at_b) = (force.add(2 * a) as *mut __m128i, force.add(2 * b) as *mut __m128i);
+        _mm_storeu_si128(at_a, _mm_add_epi64(_mm_loadu_si128(at_a), q));
+        _mm_storeu_si128(at_b, _mm_sub_epi64(_mm_loadu_si128(at_b), q));
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    // SAFETY: as above.
+    unsafe {
+        *force.add(2 * a) += q.0;
+        *force.add(2 * a + 1) += q.1;
+        *force.add(2 * b) -= q.0;
+        *force.add(2 * b + 1) -= q.1;
     }
 }
 
@@ -1271,7 +1293,7 @@ pub fn pair_pass<R: Send + Default>(
         let at = (span.start + counts[k / 2].met.load(Ordering::Relaxed) * FINISH_UNIT).min(span.end);
         if from_back { at..span.end } else { span.start..at }
     };
-    total.resize(chunks * PIECE, 0);
+    total.resize(chunks * 2 * PIECE, 0);
     forces.resize(chunks * 2 * PIECE, 0.0);
     let p = SharedParticles::new(p);
     let vel = (SharedSlice::new(vel.0), SharedSlice::new(vel.1));
@@ -1319,7 +1341,6 @@ pub fn pair_pass<R: Send + Default>(
             let mut result = R::default();
             for start in slots.clone().step_by(PIECE) {
                 let piece = start..(start + PIECE).min(slots.end);
-                let total = &mut total[..piece.len()];
                 // SAFETY: the slots of this claim are updated by this thread alone, and those of
                 // other workers' windows only once those workers are done (below).
                 let (mut c, rate, vx, vy) = unsafe {
@@ -1334,16 +1355,17 @@ pub fn pair_pass<R: Send + Default>(
                     let (buffer_x, buffer_y) = forces.split_at_mut(PIECE);
                     (c.fx, c.fy) = (&mut buffer_x[..piece.len()], &mut buffer_y[..piece.len()]);
                 }
-                total_of(total, &piece, sums, own, |w| w.fx);
-                for ((f, t), kind) in c.fx.iter_mut().zip(&*total).zip(c.kind) {
-                    *f = *t as f64 / FIXED_SCALE + settings.body_force[*kind as usize];
+                let force_sums = &mut total[..2 * piece.len()];
+                total_of(force_sums, &piece, sums, own, (|w| w.force, 2));
+                for ((f, t), kind) in c.fx.iter_mut().zip(force_sums.chunks_exact(2)).zip(c.kind) {
+                    *f = t[0] as f64 / FIXED_SCALE + settings.body_force[*kind as usize];
                 }
-                total_of(total, &piece, sums, own, |w| w.fy);
-                for (f, t) in c.fy.iter_mut().zip(&*total) {
-                    *f = *t as f64 / FIXED_SCALE;
+                for (f, t) in c.fy.iter_mut().zip(force_sums.chunks_exact(2)) {
+                    *f = t[1] as f64 / FIXED_SCALE;
                 }
                 if substrate {
-                    total_of(total, &piece, sums, own, |w| w.dc);
+                    let total = &mut total[..piece.len()];
+                    total_of(total, &piece, sums, own, (|w| w.dc, 1));
                     for (r, t) in rate.iter_mut().zip(&*total) {
                         *r = *t as f64 / FIXED_SCALE;
                     }
@@ -1388,7 +1410,7 @@ pub fn pair_pass<R: Send + Default>(
         result
     };
     let items = handoffs.len().max(chunks);
-    let buffers = total.chunks_mut(PIECE).zip(forces.chunks_mut(2 * PIECE));
+    let buffers = total.chunks_mut(2 * PIECE).zip(forces.chunks_mut(2 * PIECE));
     let result = if runs_together(items) {
         let workers = workers.iter_mut().map(Some).chain(std::iter::repeat_with(|| None));
         let buffers = buffers.map(Some).chain(std::iter::repeat_with(|| None));
@@ -1413,25 +1435,28 @@ pub fn pair_pass<R: Send + Default>(
 }
 
 /// The sum over the workers' `sums` of their fixed-point sums `pick` for `slots` into `total`
-/// (one entry per slot): each worker's window is added where it overlaps (plain loops over
-/// slices, which the compiler vectorises). Then the sums of `own` over `slots` are set to 0.
+/// (`width` entries per slot, as `pick` holds them): each worker's window is added where it
+/// overlaps (plain loops over slices, which the compiler vectorises). Then the sums of `own` over
+/// `slots` are set to 0.
 fn total_of<'a>(
     total: &mut [i64],
     slots: &Range<usize>,
     sums: &[Option<SharedSums<'a>>],
     own: Option<SharedSums<'a>>,
-    pick: fn(&SharedSums<'a>) -> SharedSlice<'a, i64>,
+    (pick, width): (fn(&SharedSums<'a>) -> SharedSlice<'a, i64>, usize),
 ) {
+    assert_eq!(total.len(), width * slots.len(), "room for the sums of the slots");
+    let entries = |r: Range<usize>| width * r.start..width * r.end;
     total.fill(0);
     for w in sums.iter().flatten() {
         let within = w.within(slots);
         if within.is_empty() {
             continue;
         }
-        let at = within.start - slots.start;
+        let at = width * (within.start - slots.start);
         // SAFETY: the workers are done, and only the thread of `own` writes these sums, over
         // the slots it finishes, after reading them (below); threads finish disjoint slots.
-        let part = unsafe { pick(w).slots(within) };
+        let part = unsafe { pick(w).slots(entries(within)) };
         for (t, s) in total[at..at + part.len()].iter_mut().zip(part) {
             *t += s;
         }
@@ -1439,7 +1464,7 @@ fn total_of<'a>(
     if let Some(w) = own {
         // SAFETY: this thread alone finishes these slots, and the sums of `own` are written by
         // this thread only.
-        unsafe { pick(&w).slots_mut(w.within(slots)) }.fill(0);
+        unsafe { pick(&w).slots_mut(entries(w.within(slots))) }.fill(0);
     }
 }
 
