@@ -629,7 +629,8 @@ trait SlotLoops {
 
     /// For the pairs of slots (`a`, `b`), the [`PairFields`]: ids, velocity differences (of
     /// `vel`) and what `table` gives for the pair's kinds (of `kind`). The fields may be written
-    /// past `a.len()` up to the next multiple of 8 (padding, set afterwards).
+    /// past `a.len()` up to the next multiple of 8 (padding: set afterwards, or, for the kinds'
+    /// index, never read).
     fn ids_velocities_and_kinds(
         slots: (&[u32], &[u32]),
         particles: (&[u32], &[ParticleKind]),
@@ -651,7 +652,8 @@ trait SlotLoops {
     );
 }
 
-/// The slot loops one pair at a time (the compiler vectorises what it can).
+/// The slot loops one pair at a time (the compiler vectorises what it can): those of the
+/// portable and the AVX2 pass.
 struct ScalarLoops;
 
 impl SlotLoops for ScalarLoops {

@@ -24,8 +24,9 @@ pub enum Instructions {
     Portable,
     /// AVX2: 256-bit registers.
     Avx2,
-    /// AVX-512 F, DQ, VL and BW for the lanes of arithmetic, with the reads of the particles at
-    /// the pairs' slots one pair at a time: for CPUs whose gathers are slow.
+    /// AVX-512 F, DQ, VL and BW as [`Self::Avx512`], but with the particles at the 8 slots of a
+    /// vector read by 8 scalar loads put together into the vector rather than by one gather: for
+    /// CPUs whose gathers are slow.
     Avx512WithoutGathers,
     /// AVX-512 F, DQ, VL and BW: 512-bit registers, mask registers, gathers and compress.
     Avx512,
@@ -67,7 +68,8 @@ impl Instructions {
 /// Why: the gathers pay where the CPU runs them at their designed speed (a one-thread run 15%
 /// faster on the host of session 20, `paper/NOTES.md`), and cost where microcode serialises them, as the
 /// mitigation of Gather Data Sampling ("Downfall", 2023) does on Skylake to Ice Lake (a
-/// Skylake-SP VM: 17.6-21 ns per gather of 8 doubles; the pass about 16% faster without them).
+/// Skylake-SP VM: 17.6-21 ns per gather of 8 doubles; the pass about 16% faster reading one pair
+/// at a time, and about 9% faster again with the loads put together into vectors).
 /// A micro-benchmark of gathers against scalar loads did not tell the two apart reliably; the
 /// pass's own time does.
 #[derive(Clone, Debug)]
