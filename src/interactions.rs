@@ -970,8 +970,7 @@ unsafe fn read_f64_lanes<const GATHERS: bool>(
         if GATHERS {
             return _mm512_mask_i32gather_pd::<8>(_mm512_setzero_pd(), lanes, slots, base);
         }
-        let mut s = [0u32; 8];
-        _mm256_storeu_si256(s.as_mut_ptr() as *mut __m256i, slots);
+        let s = slots_of(slots);
         let at = |l: usize| base.add(s[l] as usize);
         let pair = |l: usize| _mm_loadh_pd(_mm_load_sd(at(l)), at(l + 1));
         let low = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(pair(0)), pair(2));
@@ -999,14 +998,8 @@ unsafe fn read_u32_lanes<const GATHERS: bool>(
         if GATHERS {
             return _mm256_mmask_i32gather_epi32::<4>(_mm256_setzero_si256(), lanes, slots, base as *const i32);
         }
-        let mut s = [0u32; 8];
-        _mm256_storeu_si256(s.as_mut_ptr() as *mut __m256i, slots);
-        let at = |l: usize| *base.add(s[l] as usize) as i32;
-        let quad = |l: usize| {
-            let v = _mm_insert_epi32::<1>(_mm_cvtsi32_si128(at(l)), at(l + 1));
-            _mm_insert_epi32::<3>(_mm_insert_epi32::<2>(v, at(l + 2)), at(l + 3))
-        };
-        _mm256_maskz_mov_epi32(lanes, _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(quad(0)), quad(4)))
+        let s = slots_of(slots);
+        _mm256_maskz_mov_epi32(lanes, lanes_of(|l| *base.add(s[l] as usize) as i32))
     }
 }
 
@@ -1020,18 +1013,34 @@ unsafe fn read_u32_lanes<const GATHERS: bool>(
 #[target_feature(enable = "avx512f,avx512vl")]
 #[inline]
 unsafe fn read_u8_lanes(slots: std::arch::x86_64::__m256i, base: *const u8) -> std::arch::x86_64::__m256i {
+    let s = slots_of(slots);
+    // SAFETY: every lane's slot indexes `base` (the caller's promise).
+    lanes_of(|l| i32::from(unsafe { *base.add(s[l] as usize) }))
+}
+
+/// The 8 slots of a vector, to index with one by one.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl")]
+#[inline]
+fn slots_of(slots: std::arch::x86_64::__m256i) -> [u32; 8] {
     use std::arch::x86_64::*;
-    // SAFETY (this block): every lane's slot indexes `base` (the caller's promise).
-    unsafe {
-        let mut s = [0u32; 8];
-        _mm256_storeu_si256(s.as_mut_ptr() as *mut __m256i, slots);
-        let at = |l: usize| i32::from(*base.add(s[l] as usize));
-        let quad = |l: usize| {
-            let v = _mm_insert_epi32::<1>(_mm_cvtsi32_si128(at(l)), at(l + 1));
-            _mm_insert_epi32::<3>(_mm_insert_epi32::<2>(v, at(l + 2)), at(l + 3))
-        };
-        _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(quad(0)), quad(4))
-    }
+    let mut s = [0u32; 8];
+    // SAFETY: the store writes the 8 entries of `s`.
+    unsafe { _mm256_storeu_si256(s.as_mut_ptr() as *mut __m256i, slots) };
+    s
+}
+
+/// The vector of 8 i32 lanes whose lane l is `lane(l)`, put together four to a 128-bit part.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl")]
+#[inline]
+fn lanes_of(lane: impl Fn(usize) -> i32) -> std::arch::x86_64::__m256i {
+    use std::arch::x86_64::*;
+    let quad = |l: usize| {
+        let v = _mm_insert_epi32::<1>(_mm_cvtsi32_si128(lane(l)), lane(l + 1));
+        _mm_insert_epi32::<3>(_mm_insert_epi32::<2>(v, lane(l + 2)), lane(l + 3))
+    };
+    _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(quad(0)), quad(4))
 }
 
 /// The blocks of the list that two workers share out: those of two adjacent segments (one, for
