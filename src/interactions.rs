@@ -295,6 +295,14 @@ struct LaneTable {
 
 const PAIRS_OF_KINDS: usize = ParticleKind::COUNT * ParticleKind::COUNT;
 
+/// A rule per pair of kinds as a bit mask: bit q is whether it holds for the pair of kinds q (for
+/// the AVX-512 loops, which shift it by each lane's q).
+#[cfg(target_arch = "x86_64")]
+fn bit_mask(rule: &[bool; PAIRS_OF_KINDS]) -> u32 {
+    const { assert!(PAIRS_OF_KINDS <= 32) };
+    rule.iter().enumerate().fold(0, |bits, (q, &holds)| bits | (u32::from(holds) << q))
+}
+
 /// The bond of pairs without one: strength 0 and r_0 = 0, whose force is exactly 0.
 const NO_BOND: Bond = Bond { strength: 0.0, r_e: 1.0, r_0: 0.0 };
 
@@ -794,7 +802,7 @@ unsafe fn concentrations_avx512<const GATHERS: bool>(
     assert!(exchange.len() >= whole && c_a.len() >= whole && c_b.len() >= whole);
     assert!(c_s.slot_count() == x.slot_count() && x.slot_count() <= i32::MAX as usize);
     // Bit q: whether a pair of kinds q exchanges.
-    let rule = exchange_of.iter().enumerate().fold(0u32, |bits, (q, &e)| bits | (u32::from(e) << q));
+    let rule = bit_mask(exchange_of);
     let (rule, one) = (_mm256_set1_epi32(rule as i32), _mm256_set1_epi32(1));
     let (lx, half_x, neg_half_x) =
         (_mm512_set1_pd(domain.lx), _mm512_set1_pd(0.5 * domain.lx), _mm512_set1_pd(-0.5 * domain.lx));
@@ -854,7 +862,7 @@ unsafe fn ids_velocities_and_kinds_avx512<const GATHERS: bool>(
     assert!(kind.len() == n && vx.slot_count() == n && vy.slot_count() == n && n <= i32::MAX as usize);
     // Bit q: whether a pair of kinds q exerts a force; the strengths of the 9 pairs of kinds in
     // the first of 16 lanes of two vectors.
-    let rule = t.force.iter().enumerate().fold(0u32, |bits, (q, &f)| bits | (u32::from(f) << q));
+    let rule = bit_mask(&t.force);
     let (rule, one) = (_mm256_set1_epi32(rule as i32), _mm256_set1_epi32(1));
     const { assert!(PAIRS_OF_KINDS <= 16) };
     let mut strengths = [0.0; 16];
