@@ -137,6 +137,9 @@ struct WorkerSums {
 struct Worker {
     sums: WorkerSums,
     batch: Batch,
+    /// The particles' records at the slots of the worker's blocks, where its slot loops read
+    /// them ([`SlotLoops::READS_RECORDS`]; else empty).
+    records: Vec<Record>,
 }
 
 impl WorkerSums {
@@ -389,14 +392,14 @@ fn exchange_lanes(
     rate
 }
 
-/// First pass over a block's pairs within r_c: gathers what the kernels need of each pair
-/// (ids, velocity difference, kinds' coefficients, concentrations) into `batch`, and pads the
-/// last group of lanes with pairs that exert no force and exchange nothing.
+/// First pass over a block's pairs within r_c, after the filter ([`SlotLoops::within_cutoff`]):
+/// gathers what else the kernels need of each pair (ids, kinds' coefficients, concentrations)
+/// into `batch`, and pads the last group of lanes with pairs that exert no force and exchange
+/// nothing.
 #[inline(always)]
 fn gather_pairs<L: SlotLoops>(
     batch: &mut Batch,
     p: &SharedParticles,
-    vel: Velocities,
     domain: &Domain,
     s: &PassSettings,
     t: &LaneTable,
@@ -411,8 +414,8 @@ fn gather_pairs<L: SlotLoops>(
     let (force, exchange, strength) = (&mut force[..padded], &mut exchange[..padded], &mut strength[..padded]);
     let (bond, c_a, c_b) = (&mut bond[..padded], &mut c_a[..padded], &mut c_b[..padded]);
     // Several short loops rather than one: each keeps its few arrays in registers.
-    let fields = PairFields { lo, hi, dvx, dvy, pair_kinds: &mut pair_kinds[..padded], force, strength };
-    L::ids_velocities_and_kinds((a, b), (id, kind), vel, t, fields);
+    let fields = PairFields { lo, hi, pair_kinds: &mut pair_kinds[..padded], force, strength };
+    L::ids_and_kinds((a, b), (id, kind), t, fields);
     let pair_kinds = &pair_kinds[..m];
     if t.bonds {
         for k in 0..m {
@@ -608,14 +611,11 @@ fn gather_within_cutoff<const PERIODIC_Y: bool>(
     n
 }
 
-/// What [`SlotLoops::ids_velocities_and_kinds`] writes per pair (a, b) of a batch.
+/// What [`SlotLoops::ids_and_kinds`] writes per pair (a, b) of a batch.
 struct PairFields<'b> {
     /// The ids id[a] and id[b].
     lo: &'b mut [u32],
     hi: &'b mut [u32],
-    /// The velocity differences v[a] - v[b] [r_c / time].
-    dvx: &'b mut [f64],
-    dvy: &'b mut [f64],
     /// The index 3 kind[a] + kind[b] of the [`LaneTable`].
     pair_kinds: &'b mut [u8],
     /// Whether the pair exerts a force, and its conservative strength S_ab [energy / r_c].
@@ -626,26 +626,18 @@ struct PairFields<'b> {
 /// The pass's loops that read the particles at the slots of its pairs (gathers), in one
 /// instruction set: [`ScalarLoops`] or [`Avx512Loops`], which give the same bits.
 trait SlotLoops {
-    /// The listed pairs `entries` within r_c at positions (`x`, `y`) into `batch`; returns their
-    /// count ([`gather_within_cutoff`]).
-    fn within_cutoff(
-        batch: &mut Batch,
-        entries: [&[u32]; 2],
-        positions: (SharedSlice<f64>, SharedSlice<f64>),
-        domain: &Domain,
-    ) -> usize;
+    /// Whether [`Self::within_cutoff`] reads the particles' [`Record`]s (which the worker then
+    /// writes for the slots of its blocks) rather than their arrays.
+    const READS_RECORDS: bool;
 
-    /// For the pairs of slots (`a`, `b`), the [`PairFields`]: ids, velocity differences (of
-    /// `vel`) and what `table` gives for the pair's kinds (of `kind`). The fields may be written
-    /// past `a.len()` up to the next multiple of 8 (padding: set afterwards, or, for the kinds'
-    /// index, never read).
-    fn ids_velocities_and_kinds(
-        slots: (&[u32], &[u32]),
-        particles: (&[u32], &[ParticleKind]),
-        vel: Velocities,
-        table: &LaneTable,
-        out: PairFields,
-    );
+    /// The listed pairs `entries` within r_c into `batch`, with their separations and velocity
+    /// differences; returns their count ([`gather_within_cutoff`]).
+    fn within_cutoff(batch: &mut Batch, entries: [&[u32]; 2], particles: SlotReads, domain: &Domain) -> usize;
+
+    /// For the pairs of slots (`a`, `b`), the [`PairFields`]: ids and what `table` gives for the
+    /// pair's kinds (of `kind`). The fields may be written past `a.len()` up to the next
+    /// multiple of 8 (padding: set afterwards, or, for the kinds' index, never read).
+    fn ids_and_kinds(slots: (&[u32], &[u32]), particles: (&[u32], &[ParticleKind]), table: &LaneTable, out: PairFields);
 
     /// For the pairs of slots (`a`, `b`) of kinds `pair_kinds`: whether each exchanges substrate
     /// (`exchange` of its kinds and, unless `across_x`, not across the periodic x boundary) and
@@ -660,47 +652,94 @@ trait SlotLoops {
     );
 }
 
+/// What the filter of the pass reads of the particles: positions (`x`, `y`) [r_c], the predicted
+/// velocities [r_c / time], and the same four side by side per slot, as [`Record`]s (written by
+/// the worker for the slots of its blocks, only where [`SlotLoops::READS_RECORDS`]).
+#[derive(Clone, Copy)]
+struct SlotReads<'r> {
+    x: SharedSlice<'r, f64>,
+    y: SharedSlice<'r, f64>,
+    vel: Velocities<'r>,
+    records: &'r [Record],
+}
+
+/// A particle's position and predicted velocity side by side, (x, y, v~x, v~y) [r_c, r_c /
+/// time], aligned so that one 256-bit load reads all four: the AVX-512 filter reads a pair's two
+/// records by two loads where the arrays would take eight, and computes the separation and the
+/// velocity difference by one subtraction.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+struct Record([f64; 4]);
+
+/// Writes the [`Record`]s of the slots of `window` that `recorded` (the slots already written
+/// in this pass) lacks, then widens `recorded` to the hull of both. The windows of a worker's
+/// blocks overlap and move one way through the slots, so each slot is written about once.
+fn record_window(
+    records: &mut [Record],
+    recorded: &mut Range<usize>,
+    window: Range<usize>,
+    (x, y, (vx, vy)): (SharedSlice<f64>, SharedSlice<f64>, Velocities),
+) {
+    let (before, widened) = (recorded.clone(), hull(recorded, &window));
+    let fresh = if before.is_empty() { [widened.clone(), 0..0] } else { [widened.start..before.start, before.end..widened.end] };
+    for part in fresh {
+        let (records, start) = (&mut records[part.clone()], part.start);
+        for (k, r) in records.iter_mut().enumerate() {
+            let s = start + k;
+            // SAFETY: the window holds slots of the particles, which no thread writes during
+            // the pass.
+            *r = unsafe { Record([x.read(s), y.read(s), vx.read(s), vy.read(s)]) };
+        }
+    }
+    *recorded = widened;
+}
+
 /// The slot loops one pair at a time (the compiler vectorises what it can): those of the
 /// portable and the AVX2 pass.
 struct ScalarLoops;
 
 impl SlotLoops for ScalarLoops {
+    const READS_RECORDS: bool = false;
+
     #[inline(always)]
-    fn within_cutoff(
-        batch: &mut Batch,
-        entries: [&[u32]; 2],
-        positions: (SharedSlice<f64>, SharedSlice<f64>),
-        domain: &Domain,
-    ) -> usize {
-        if domain.periodic_y {
-            gather_within_cutoff::<true>(batch, entries, positions, domain)
+    fn within_cutoff(batch: &mut Batch, entries: [&[u32]; 2], p: SlotReads, domain: &Domain) -> usize {
+        let m = if domain.periodic_y {
+            gather_within_cutoff::<true>(batch, entries, (p.x, p.y), domain)
         } else {
-            gather_within_cutoff::<false>(batch, entries, positions, domain)
+            gather_within_cutoff::<false>(batch, entries, (p.x, p.y), domain)
+        };
+        let (vx, vy) = p.vel;
+        let (a, b, dvx, dvy) = (&batch.a[..m], &batch.b[..m], &mut batch.dvx[..m], &mut batch.dvy[..m]);
+        for k in 0..m {
+            let (a, b) = (a[k] as usize, b[k] as usize);
+            // SAFETY: the slots come from a list built for these particles (`pair_pass` checks
+            // the count), in the worker's window, which no thread writes during the pass.
+            unsafe {
+                dvx[k] = vx.read(a) - vx.read(b);
+                dvy[k] = vy.read(a) - vy.read(b);
+            }
         }
+        m
     }
 
     #[inline(always)]
-    fn ids_velocities_and_kinds(
+    fn ids_and_kinds(
         (a, b): (&[u32], &[u32]),
         (id, kind): (&[u32], &[ParticleKind]),
-        (vx, vy): Velocities,
         t: &LaneTable,
-        PairFields { lo, hi, dvx, dvy, pair_kinds, force, strength }: PairFields,
+        PairFields { lo, hi, pair_kinds, force, strength }: PairFields,
     ) {
         let m = a.len();
-        assert!(b.len() == m && lo.len() >= m && hi.len() >= m && dvx.len() >= m && dvy.len() >= m);
+        assert!(b.len() == m && lo.len() >= m && hi.len() >= m);
         assert!(pair_kinds.len() >= m && force.len() >= m && strength.len() >= m && kind.len() == id.len());
         for k in 0..m {
             let (a, b) = (a[k] as usize, b[k] as usize);
             debug_assert!(a < id.len() && b < id.len());
             // SAFETY: every slot of the batch comes from a list built for these particles
-            // (`pair_pass` checks the count), in the worker's window, which no thread writes
-            // during the pass.
+            // (`pair_pass` checks the count).
             unsafe {
                 lo[k] = *id.get_unchecked(a);
                 hi[k] = *id.get_unchecked(b);
-                dvx[k] = vx.read(a) - vx.read(b);
-                dvy[k] = vy.read(a) - vy.read(b);
             }
         }
         for k in 0..m {
@@ -739,29 +778,21 @@ struct Avx512Loops<const GATHERS: bool>;
 
 #[cfg(target_arch = "x86_64")]
 impl<const GATHERS: bool> SlotLoops for Avx512Loops<GATHERS> {
+    const READS_RECORDS: bool = true;
+
     #[inline(always)]
-    fn within_cutoff(
-        batch: &mut Batch,
-        entries: [&[u32]; 2],
-        positions: (SharedSlice<f64>, SharedSlice<f64>),
-        domain: &Domain,
-    ) -> usize {
+    fn within_cutoff(batch: &mut Batch, entries: [&[u32]; 2], p: SlotReads, domain: &Domain) -> usize {
         // SAFETY: used only in `run_worker_avx512*`, on a CPU with AVX-512; every entry is a slot
-        // of the particles (`pair_pass` checks the list's count), none of which the pass writes.
-        unsafe { within_cutoff_avx512::<GATHERS>(batch, entries, positions, domain) }
+        // of the particles (`pair_pass` checks the list's count) whose record the worker wrote
+        // for this pass (`record_window`).
+        unsafe { within_cutoff_avx512(batch, entries, p.records, domain) }
     }
 
     #[inline(always)]
-    fn ids_velocities_and_kinds(
-        slots: (&[u32], &[u32]),
-        particles: (&[u32], &[ParticleKind]),
-        vel: Velocities,
-        table: &LaneTable,
-        out: PairFields,
-    ) {
+    fn ids_and_kinds(slots: (&[u32], &[u32]), particles: (&[u32], &[ParticleKind]), table: &LaneTable, out: PairFields) {
         // SAFETY: used only in `run_worker_avx512*`, on a CPU with AVX-512; the slots come from a
         // list built for these particles (`pair_pass` checks the count).
-        unsafe { ids_velocities_and_kinds_avx512::<GATHERS>(slots, particles, vel, table, out) }
+        unsafe { ids_and_kinds_avx512::<GATHERS>(slots, particles, table, out) }
     }
 
     #[inline(always)]
@@ -772,7 +803,7 @@ impl<const GATHERS: bool> SlotLoops for Avx512Loops<GATHERS> {
         rule: (&[bool; PAIRS_OF_KINDS], bool),
         out: (&mut [bool], &mut [f64], &mut [f64]),
     ) {
-        // SAFETY: as for `ids_velocities_and_kinds`.
+        // SAFETY: as for `ids_and_kinds`.
         unsafe { concentrations_avx512::<GATHERS>(pairs, c_s, positions, rule, out) }
     }
 }
@@ -834,32 +865,29 @@ unsafe fn concentrations_avx512<const GATHERS: bool>(
     });
 }
 
-/// [`SlotLoops::ids_velocities_and_kinds`] in AVX-512 vectors of 8 pairs: ids, velocities and
-/// kinds read at the slots (ids and velocities gathered where `GATHERS`), the differences in the
-/// same IEEE arithmetic as [`ScalarLoops`], the force rule of the kinds read from a bit mask and
-/// the strength from the table in two vectors.
+/// [`SlotLoops::ids_and_kinds`] in AVX-512 vectors of 8 pairs: ids and kinds read at the slots
+/// (ids gathered where `GATHERS`), the force rule of the kinds read from a bit mask and the
+/// strength from the table in two vectors.
 ///
 /// # Safety
-/// The CPU must support AVX-512F, VL and BW; every slot is below `id.len()` = `kind.len()`, and no
-/// thread writes the velocities at the slots during the pass.
+/// The CPU must support AVX-512F, VL and BW; every slot is below `id.len()` = `kind.len()`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512bw")]
 #[inline]
-unsafe fn ids_velocities_and_kinds_avx512<const GATHERS: bool>(
+unsafe fn ids_and_kinds_avx512<const GATHERS: bool>(
     (a, b): (&[u32], &[u32]),
     (id, kind): (&[u32], &[ParticleKind]),
-    (vx, vy): Velocities,
     t: &LaneTable,
-    PairFields { lo, hi, dvx, dvy, pair_kinds, force, strength }: PairFields,
+    PairFields { lo, hi, pair_kinds, force, strength }: PairFields,
 ) {
     use crate::simd::for_each_slot_vector;
     use std::arch::x86_64::*;
     let m = a.len();
     let whole = m.next_multiple_of(8);
-    assert!(b.len() == m && lo.len() >= whole && hi.len() >= whole && dvx.len() >= whole && dvy.len() >= whole);
+    assert!(b.len() == m && lo.len() >= whole && hi.len() >= whole);
     assert!(pair_kinds.len() >= whole && force.len() >= whole && strength.len() >= whole);
     let n = id.len();
-    assert!(kind.len() == n && vx.slot_count() == n && vy.slot_count() == n && n <= i32::MAX as usize);
+    assert!(kind.len() == n && n <= i32::MAX as usize);
     // Bit q: whether a pair of kinds q exerts a force; the strengths of the 9 pairs of kinds in
     // the first of 16 lanes of two vectors.
     let rule = bit_mask(&t.force);
@@ -878,14 +906,8 @@ unsafe fn ids_velocities_and_kinds_avx512<const GATHERS: bool>(
         unsafe {
             let id_a = read_u32_lanes::<GATHERS>(lanes, sa, id.as_ptr());
             let id_b = read_u32_lanes::<GATHERS>(lanes, sb, id.as_ptr());
-            let vx_a = read_f64_lanes::<GATHERS>(lanes, sa, vx.as_ptr());
-            let vx_b = read_f64_lanes::<GATHERS>(lanes, sb, vx.as_ptr());
-            let vy_a = read_f64_lanes::<GATHERS>(lanes, sa, vy.as_ptr());
-            let vy_b = read_f64_lanes::<GATHERS>(lanes, sb, vy.as_ptr());
             _mm256_storeu_si256(lo.as_mut_ptr().add(k) as *mut __m256i, id_a);
             _mm256_storeu_si256(hi.as_mut_ptr().add(k) as *mut __m256i, id_b);
-            _mm512_storeu_pd(dvx.as_mut_ptr().add(k), _mm512_sub_pd(vx_a, vx_b));
-            _mm512_storeu_pd(dvy.as_mut_ptr().add(k), _mm512_sub_pd(vy_a, vy_b));
             let (kind_a, kind_b) = (read_u8_lanes(sa, kinds), read_u8_lanes(sb, kinds));
             // 3 kind_a + kind_b (ParticleKind::COUNT = 3), below 16.
             const { assert!(ParticleKind::COUNT == 3) };
@@ -901,54 +923,65 @@ unsafe fn ids_velocities_and_kinds_avx512<const GATHERS: bool>(
 }
 
 /// [`gather_within_cutoff`] in AVX-512 vectors of 8 listed pairs, with the same arithmetic (so
-/// the same pairs, in the same order, with the same separations): the positions of both slots
-/// are read (gathered where `GATHERS`), and the pairs within r_c are compressed to the front of
-/// vectors that are stored whole at the count.
+/// the same pairs, in the same order, with the same separations), and the velocity differences
+/// of [`ScalarLoops::within_cutoff`]: the two [`Record`]s of each pair are read by one 256-bit
+/// load each and subtracted (the 8 pairs' records two to a vector), the differences transposed
+/// into vectors of x, y, v~x and v~y, and the pairs within r_c compressed to the front of vectors
+/// that are stored whole at the count.
 ///
 /// # Safety
-/// The CPU must support AVX-512F and AVX-512VL; every entry must be a slot of the positions, none
-/// of which any thread writes during the pass.
+/// The CPU must support AVX-512F and AVX-512VL; every entry must be a slot of `records`, which no
+/// thread writes during the call.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl")]
 #[inline]
-unsafe fn within_cutoff_avx512<const GATHERS: bool>(
-    batch: &mut Batch,
-    entries: [&[u32]; 2],
-    (x, y): (SharedSlice<f64>, SharedSlice<f64>),
-    domain: &Domain,
-) -> usize {
+unsafe fn within_cutoff_avx512(batch: &mut Batch, entries: [&[u32]; 2], records: &[Record], domain: &Domain) -> usize {
     use crate::simd::{for_each_slot_vector, image_avx512};
     use std::arch::x86_64::*;
     let [first, second] = entries;
     let len = first.len();
     // Whole vectors stored at the count n <= k stay inside the block (k < len <= BLOCK, both
-    // multiples of 8), and the gathers' 32-bit offsets are signed.
+    // multiples of 8).
     const { assert!(BLOCK.is_multiple_of(8)) };
     assert!(len <= BLOCK && second.len() == len && batch.a.len() >= BLOCK && batch.b.len() >= BLOCK);
-    assert!(batch.dx.len() >= BLOCK && batch.dy.len() >= BLOCK && x.slot_count() <= i32::MAX as usize);
+    assert!(batch.dx.len() >= BLOCK && batch.dy.len() >= BLOCK);
+    assert!(batch.dvx.len() >= BLOCK && batch.dvy.len() >= BLOCK && !records.is_empty());
     let (lx, half_x, neg_half_x) =
         (_mm512_set1_pd(domain.lx), _mm512_set1_pd(0.5 * domain.lx), _mm512_set1_pd(-0.5 * domain.lx));
     let (ly, half_y, neg_half_y) =
         (_mm512_set1_pd(domain.ly), _mm512_set1_pd(0.5 * domain.ly), _mm512_set1_pd(-0.5 * domain.ly));
     let one = _mm512_set1_pd(1.0);
-    let (px, py) = (x.as_ptr(), y.as_ptr());
+    // Of two vectors [x0 x1 v0 v1 | x4 x5 v4 v5] and [x2 x3 v2 v3 | x6 x7 v6 v7], the lanes
+    // x0..x7 and v0..v7.
+    let (firsts, seconds) = (_mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0), _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2));
+    let base = records.as_ptr() as *const f64;
     let mut n = 0;
     for_each_slot_vector(first, second, |_, lanes, a, b| {
-        // SAFETY (this block): the reads at the slots read slots of the positions (the caller's
-        // promise) or 0 past the end; the stores write 8 entries from n <= k, inside the batch by
-        // the assertions above.
+        // SAFETY (this block): the loads read the records of slots of `records` (the caller's
+        // promise; 0 past the end), aligned to 32 bytes; the stores write 8 entries from n <= k,
+        // inside the batch by the assertions above.
         unsafe {
-            let (x_a, x_b) = (read_f64_lanes::<GATHERS>(lanes, a, px), read_f64_lanes::<GATHERS>(lanes, b, px));
-            let (y_a, y_b) = (read_f64_lanes::<GATHERS>(lanes, a, py), read_f64_lanes::<GATHERS>(lanes, b, py));
-            let dx = image_avx512(_mm512_sub_pd(x_a, x_b), lx, half_x, neg_half_x);
-            let raw_dy = _mm512_sub_pd(y_a, y_b);
+            let (sa, sb) = (slots_of(a), slots_of(b));
+            let record = |s: &[u32; 8], l: usize| _mm256_load_pd(base.add(4 * s[l] as usize));
+            let both = |s: &[u32; 8], l: usize| _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(record(s, l)), record(s, l + 4));
+            // Row l: record a minus record b of lanes l and l + 4, (x, y, v~x, v~y) each.
+            let row = |l: usize| _mm512_sub_pd(both(&sa, l), both(&sb, l));
+            let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
+            let (xs_01, ys_01) = (_mm512_unpacklo_pd(r0, r1), _mm512_unpackhi_pd(r0, r1));
+            let (xs_23, ys_23) = (_mm512_unpacklo_pd(r2, r3), _mm512_unpackhi_pd(r2, r3));
+            let dx = image_avx512(_mm512_permutex2var_pd(xs_01, firsts, xs_23), lx, half_x, neg_half_x);
+            let raw_dy = _mm512_permutex2var_pd(ys_01, firsts, ys_23);
             let dy = if domain.periodic_y { image_avx512(raw_dy, ly, half_y, neg_half_y) } else { raw_dy };
+            let dvx = _mm512_permutex2var_pd(xs_01, seconds, xs_23);
+            let dvy = _mm512_permutex2var_pd(ys_01, seconds, ys_23);
             let r2 = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
             let keep = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, one);
             _mm256_storeu_si256(batch.a.as_mut_ptr().add(n) as *mut __m256i, _mm256_maskz_compress_epi32(keep, a));
             _mm256_storeu_si256(batch.b.as_mut_ptr().add(n) as *mut __m256i, _mm256_maskz_compress_epi32(keep, b));
             _mm512_storeu_pd(batch.dx.as_mut_ptr().add(n), _mm512_maskz_compress_pd(keep, dx));
             _mm512_storeu_pd(batch.dy.as_mut_ptr().add(n), _mm512_maskz_compress_pd(keep, dy));
+            _mm512_storeu_pd(batch.dvx.as_mut_ptr().add(n), _mm512_maskz_compress_pd(keep, dvx));
+            _mm512_storeu_pd(batch.dvy.as_mut_ptr().add(n), _mm512_maskz_compress_pd(keep, dvy));
             n += keep.count_ones() as usize;
         }
     });
@@ -1155,17 +1188,27 @@ type Velocities<'a> = (SharedSlice<'a, f64>, SharedSlice<'a, f64>);
 #[inline(always)]
 fn run_worker<L: SlotLoops>(worker: &mut Worker, job: Job) -> usize {
     let Job { share, domain, p, vel, s } = job;
-    let Worker { sums, batch, .. } = worker;
+    let Worker { sums, batch, records } = worker;
     let substrate = s.exchange.is_some();
     sums.reset(p.len(), substrate);
+    if L::READS_RECORDS {
+        records.resize(p.len(), Record::default());
+    }
+    // The slots whose records this pass has written.
+    let mut recorded = 0..0;
     let table = LaneTable::new(s);
     let mut claims = share.claims();
     for blocks in claims.by_ref() {
         for b in blocks {
             let (segment, b) = share.duo.block(b);
-            sums.widen(segment.block_window(b), substrate);
-            batch.len = L::within_cutoff(batch, segment.entries(segment.block(b)), (p.x, p.y), domain);
-            gather_pairs::<L>(batch, &p, vel, domain, s, &table);
+            let window = segment.block_window(b);
+            sums.widen(window.clone(), substrate);
+            if L::READS_RECORDS {
+                record_window(records, &mut recorded, window, (p.x, p.y, vel));
+            }
+            let reads = SlotReads { x: p.x, y: p.y, vel, records };
+            batch.len = L::within_cutoff(batch, segment.entries(segment.block(b)), reads, domain);
+            gather_pairs::<L>(batch, &p, domain, s, &table);
             for first in (0..batch.len).step_by(LANES) {
                 evaluate_lanes(batch, first, s, &table);
             }
