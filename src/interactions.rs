@@ -137,9 +137,10 @@ struct WorkerSums {
 struct Worker {
     sums: WorkerSums,
     batch: Batch,
-    /// The particles' records at the slots of the worker's blocks, where its slot loops read
-    /// them ([`SlotLoops::READS_RECORDS`]; else empty).
+    /// The particles' records and traits at the slots of the worker's blocks, where its slot
+    /// loops read them ([`SlotLoops::READS_RECORDS`]; else empty).
     records: Vec<Record>,
+    traits: Vec<Traits>,
 }
 
 impl WorkerSums {
@@ -397,34 +398,22 @@ fn exchange_lanes(
 /// into `batch`, and pads the last group of lanes with pairs that exert no force and exchange
 /// nothing.
 #[inline(always)]
-fn gather_pairs<L: SlotLoops>(
-    batch: &mut Batch,
-    p: &SharedParticles,
-    domain: &Domain,
-    s: &PassSettings,
-    t: &LaneTable,
-) {
+fn gather_pairs<L: SlotLoops>(batch: &mut Batch, p: SlotReads, domain: &Domain, s: &PassSettings, t: &LaneTable) {
     let m = batch.len;
-    let n = p.len();
-    let (id, kind, c_s, x) = (&p.id[..n], &p.kind[..n], p.c_s, p.x);
     let padded = m.next_multiple_of(LANES);
     let Batch { a, b, dx, dy, lo, hi, dvx, dvy, pair_kinds, force, exchange, strength, bond, c_a, c_b, .. } = batch;
     let (a, b) = (&a[..m], &b[..m]);
     let (lo, hi, dvx, dvy) = (&mut lo[..padded], &mut hi[..padded], &mut dvx[..padded], &mut dvy[..padded]);
     let (force, exchange, strength) = (&mut force[..padded], &mut exchange[..padded], &mut strength[..padded]);
     let (bond, c_a, c_b) = (&mut bond[..padded], &mut c_a[..padded], &mut c_b[..padded]);
-    // Several short loops rather than one: each keeps its few arrays in registers.
-    let fields = PairFields { lo, hi, pair_kinds: &mut pair_kinds[..padded], force, strength };
-    L::ids_and_kinds((a, b), (id, kind), t, fields);
-    let pair_kinds = &pair_kinds[..m];
+    let pair_kinds = &mut pair_kinds[..padded];
+    let fields = PairFields { lo, hi, pair_kinds, force, strength, exchange, c_a, c_b };
+    let rule = s.exchange.is_some().then_some((&t.exchange, s.exchange_across_x));
+    L::pair_fields((a, b), p, (domain, t, rule), fields);
     if t.bonds {
         for k in 0..m {
             bond[k] = t.bond[pair_kinds[k] as usize];
         }
-    }
-    if s.exchange.is_some() {
-        let pairs = ((a, b), pair_kinds);
-        L::concentrations(pairs, c_s, (x, domain), (&t.exchange, s.exchange_across_x), (exchange, c_a, c_b));
     }
     for k in m..padded {
         (dx[k], dy[k]) = (0.5, 0.0);
@@ -621,7 +610,17 @@ struct PairFields<'b> {
     /// Whether the pair exerts a force, and its conservative strength S_ab [energy / r_c].
     force: &'b mut [bool],
     strength: &'b mut [f64],
+    /// Whether the pair exchanges substrate, and c_s of both particles where it does, else 0
+    /// (written only when substrate is exchanged).
+    exchange: &'b mut [bool],
+    c_a: &'b mut [f64],
+    c_b: &'b mut [f64],
 }
+
+/// What [`SlotLoops::pair_fields`] needs besides the particles: the domain, the table of the
+/// pairs of kinds and, when substrate is exchanged, which pairs of kinds exchange and whether
+/// pairs across the periodic x boundary do.
+type FieldRules<'t> = (&'t Domain, &'t LaneTable, Option<(&'t [bool; PAIRS_OF_KINDS], bool)>);
 
 /// The pass's loops that read the particles at the slots of its pairs (gathers), in one
 /// instruction set: [`ScalarLoops`] or [`Avx512Loops`], which give the same bits.
@@ -634,33 +633,28 @@ trait SlotLoops {
     /// differences; returns their count ([`gather_within_cutoff`]).
     fn within_cutoff(batch: &mut Batch, entries: [&[u32]; 2], particles: SlotReads, domain: &Domain) -> usize;
 
-    /// For the pairs of slots (`a`, `b`), the [`PairFields`]: ids and what `table` gives for the
-    /// pair's kinds (of `kind`). The fields may be written past `a.len()` up to the next
-    /// multiple of 8 (padding: set afterwards, or, for the kinds' index, never read).
-    fn ids_and_kinds(slots: (&[u32], &[u32]), particles: (&[u32], &[ParticleKind]), table: &LaneTable, out: PairFields);
-
-    /// For the pairs of slots (`a`, `b`) of kinds `pair_kinds`: whether each exchanges substrate
-    /// (`exchange` of its kinds and, unless `across_x`, not across the periodic x boundary) and
-    /// the concentrations c_s of both particles where it does, else 0 ([`gather_concentrations`]).
-    /// The outputs may be written past `a.len()` up to the next multiple of 8.
-    fn concentrations(
-        pairs: ((&[u32], &[u32]), &[u8]),
-        c_s: SharedSlice<f64>,
-        positions: (SharedSlice<f64>, &Domain),
-        rule: (&[bool; PAIRS_OF_KINDS], bool),
-        out: (&mut [bool], &mut [f64], &mut [f64]),
-    );
+    /// For the pairs of slots (`a`, `b`), the [`PairFields`]: ids, what the table gives for the
+    /// pair's kinds and, when substrate is exchanged, whether the pair exchanges (the rule of its
+    /// kinds and, unless pairs across x do, not across the periodic x boundary) and the
+    /// concentrations ([`gather_concentrations`]). The fields may be written past `a.len()` up to
+    /// the next multiple of 8 (padding: set afterwards, or, for the kinds' index, never read).
+    fn pair_fields(slots: (&[u32], &[u32]), particles: SlotReads, rules: FieldRules, out: PairFields);
 }
 
-/// What the filter of the pass reads of the particles: positions (`x`, `y`) [r_c], the predicted
-/// velocities [r_c / time], and the same four side by side per slot, as [`Record`]s (written by
-/// the worker for the slots of its blocks, only where [`SlotLoops::READS_RECORDS`]).
+/// What the slot loops read of the particles: ids, kinds, positions (`x`, `y`) [r_c], predicted
+/// velocities [r_c / time] and concentrations c_s, and the same side by side per slot, as
+/// [`Record`]s and [`Traits`] (written by the worker for the slots of its blocks, only where
+/// [`SlotLoops::READS_RECORDS`]).
 #[derive(Clone, Copy)]
 struct SlotReads<'r> {
+    id: &'r [u32],
+    kind: &'r [ParticleKind],
     x: SharedSlice<'r, f64>,
     y: SharedSlice<'r, f64>,
     vel: Velocities<'r>,
+    c_s: SharedSlice<'r, f64>,
     records: &'r [Record],
+    traits: &'r [Traits],
 }
 
 /// A particle's position and predicted velocity side by side, (x, y, v~x, v~y) [r_c, r_c /
@@ -671,24 +665,38 @@ struct SlotReads<'r> {
 #[repr(C, align(32))]
 struct Record([f64; 4]);
 
-/// Writes the [`Record`]s of the slots of `window` that `recorded` (the slots already written
-/// in this pass) lacks, then widens `recorded` to the hull of both. The windows of a worker's
-/// blocks overlap and move one way through the slots, so each slot is written about once.
+/// A particle's concentration c_s and its id and kind side by side: (c_s, id + 2^32 kind), so that
+/// one 128-bit load reads what [`SlotLoops::pair_fields`] needs of the particle besides its
+/// record.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(16))]
+struct Traits {
+    c_s: f64,
+    id_and_kind: u64,
+}
+
+/// Writes the [`Record`]s and [`Traits`] of the slots of `window` that `recorded` (the slots
+/// already written in this pass) lacks, then widens `recorded` to the hull of both. The windows
+/// of a worker's blocks overlap and move one way through the slots, so each slot is written about
+/// once.
 fn record_window(
-    records: &mut [Record],
+    (records, traits): (&mut [Record], &mut [Traits]),
     recorded: &mut Range<usize>,
     window: Range<usize>,
-    (x, y, (vx, vy)): (SharedSlice<f64>, SharedSlice<f64>, Velocities),
+    p: SlotReads,
 ) {
     let (before, widened) = (recorded.clone(), hull(recorded, &window));
     let fresh = if before.is_empty() { [widened.clone(), 0..0] } else { [widened.start..before.start, before.end..widened.end] };
+    let (vx, vy) = p.vel;
     for part in fresh {
-        let (records, start) = (&mut records[part.clone()], part.start);
-        for (k, r) in records.iter_mut().enumerate() {
-            let s = start + k;
+        for s in part {
             // SAFETY: the window holds slots of the particles, which no thread writes during
             // the pass.
-            *r = unsafe { Record([x.read(s), y.read(s), vx.read(s), vy.read(s)]) };
+            unsafe {
+                records[s] = Record([p.x.read(s), p.y.read(s), vx.read(s), vy.read(s)]);
+                let id_and_kind = u64::from(p.id[s]) | (p.kind[s] as u64) << 32;
+                traits[s] = Traits { c_s: p.c_s.read(s), id_and_kind };
+            }
         }
     }
     *recorded = widened;
@@ -723,15 +731,17 @@ impl SlotLoops for ScalarLoops {
     }
 
     #[inline(always)]
-    fn ids_and_kinds(
+    fn pair_fields(
         (a, b): (&[u32], &[u32]),
-        (id, kind): (&[u32], &[ParticleKind]),
-        t: &LaneTable,
-        PairFields { lo, hi, pair_kinds, force, strength }: PairFields,
+        p: SlotReads,
+        (domain, t, rule): FieldRules,
+        PairFields { lo, hi, pair_kinds, force, strength, exchange, c_a, c_b }: PairFields,
     ) {
+        let (id, kind) = (p.id, p.kind);
         let m = a.len();
         assert!(b.len() == m && lo.len() >= m && hi.len() >= m);
         assert!(pair_kinds.len() >= m && force.len() >= m && strength.len() >= m && kind.len() == id.len());
+        // Several short loops rather than one: each keeps its few arrays in registers.
         for k in 0..m {
             let (a, b) = (a[k] as usize, b[k] as usize);
             debug_assert!(a < id.len() && b < id.len());
@@ -750,29 +760,25 @@ impl SlotLoops for ScalarLoops {
             force[k] = t.force[q];
             strength[k] = t.a[q];
         }
-    }
-    #[inline(always)]
-    fn concentrations(
-        (slots, pair_kinds): ((&[u32], &[u32]), &[u8]),
-        c_s: SharedSlice<f64>,
-        positions: (SharedSlice<f64>, &Domain),
-        (exchange_of, across_x): (&[bool; PAIRS_OF_KINDS], bool),
-        out: (&mut [bool], &mut [f64], &mut [f64]),
-    ) {
-        let exchange_of = |q: u8| exchange_of[q as usize];
-        if across_x {
-            gather_concentrations::<true>(slots, pair_kinds, c_s, positions, exchange_of, out);
-        } else {
-            gather_concentrations::<false>(slots, pair_kinds, c_s, positions, exchange_of, out);
+        if let Some((exchange_of, across_x)) = rule {
+            let exchange_of = |q: u8| exchange_of[q as usize];
+            let (slots, pair_kinds, out) = ((a, b), &pair_kinds[..m], (exchange, c_a, c_b));
+            if across_x {
+                gather_concentrations::<true>(slots, pair_kinds, p.c_s, (p.x, domain), exchange_of, out);
+            } else {
+                gather_concentrations::<false>(slots, pair_kinds, p.c_s, (p.x, domain), exchange_of, out);
+            }
         }
     }
 }
 
-/// The slot loops in AVX-512 vectors of 8 pairs, with compress for the filter; the particles at
-/// the 8 slots of a vector are read by one gather instruction where `GATHERS`, else by 8 scalar
-/// loads put together into the vector ([`read_f64_lanes`], [`read_u32_lanes`]), for CPUs whose
-/// microcode serialises gathers. Only [`run_worker_avx512`] and
-/// [`run_worker_avx512_without_gathers`] use them, once the CPU's support is checked.
+/// The slot loops in AVX-512 vectors of 8 pairs, with compress for the filter; they read the
+/// particles' [`Record`]s and [`Traits`] (one load each per particle of a pair), and, for the
+/// exchange's test across the periodic x boundary, the positions at the 8 slots of a vector by one
+/// gather instruction where `GATHERS`, else by 8 scalar loads put together into the vector
+/// ([`read_f64_lanes`]), for CPUs whose microcode serialises gathers. Only
+/// [`run_worker_avx512`] and [`run_worker_avx512_without_gathers`] use them, once the CPU's
+/// support is checked.
 #[cfg(target_arch = "x86_64")]
 struct Avx512Loops<const GATHERS: bool>;
 
@@ -789,62 +795,87 @@ impl<const GATHERS: bool> SlotLoops for Avx512Loops<GATHERS> {
     }
 
     #[inline(always)]
-    fn ids_and_kinds(slots: (&[u32], &[u32]), particles: (&[u32], &[ParticleKind]), table: &LaneTable, out: PairFields) {
+    fn pair_fields(slots: (&[u32], &[u32]), p: SlotReads, rules: FieldRules, out: PairFields) {
         // SAFETY: used only in `run_worker_avx512*`, on a CPU with AVX-512; the slots come from a
-        // list built for these particles (`pair_pass` checks the count).
-        unsafe { ids_and_kinds_avx512::<GATHERS>(slots, particles, table, out) }
-    }
-
-    #[inline(always)]
-    fn concentrations(
-        pairs: ((&[u32], &[u32]), &[u8]),
-        c_s: SharedSlice<f64>,
-        positions: (SharedSlice<f64>, &Domain),
-        rule: (&[bool; PAIRS_OF_KINDS], bool),
-        out: (&mut [bool], &mut [f64], &mut [f64]),
-    ) {
-        // SAFETY: as for `ids_and_kinds`.
-        unsafe { concentrations_avx512::<GATHERS>(pairs, c_s, positions, rule, out) }
+        // list built for these particles (`pair_pass` checks the count), whose traits the worker
+        // wrote for this pass (`record_window`).
+        unsafe { pair_fields_avx512::<GATHERS>(slots, (p.traits, p.x), rules, out) }
     }
 }
 
-/// [`SlotLoops::concentrations`] in AVX-512 vectors of 8 pairs: the rule of the pair's kinds read
-/// from a bit mask, positions and concentrations read at the slots (gathered where `GATHERS`), the
-/// same comparisons as [`gather_concentrations`].
+/// [`SlotLoops::pair_fields`] in AVX-512 vectors of 8 pairs: the [`Traits`] of both particles
+/// read by one 128-bit load each and transposed into vectors of c_s, ids and kinds; the force and
+/// exchange rules of the pair's kinds read from bit masks and the strength from the table in two
+/// vectors; for the test across the periodic x boundary, the positions `x` read at the slots
+/// (gathered where `GATHERS`), with the comparisons of [`gather_concentrations`].
 ///
 /// # Safety
-/// The CPU must support AVX-512F, VL and BW; every slot is below the number of particles, and no
-/// thread writes the positions or concentrations at the slots during the pass.
+/// The CPU must support AVX-512F, DQ, VL and BW; every slot is below `traits.len()` =
+/// `x.slot_count()`, and no thread writes the traits or positions during the call.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512bw")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw")]
 #[inline]
-unsafe fn concentrations_avx512<const GATHERS: bool>(
-    ((a, b), pair_kinds): ((&[u32], &[u32]), &[u8]),
-    c_s: SharedSlice<f64>,
-    (x, domain): (SharedSlice<f64>, &Domain),
-    (exchange_of, across_x): (&[bool; PAIRS_OF_KINDS], bool),
-    (exchange, c_a, c_b): (&mut [bool], &mut [f64], &mut [f64]),
+unsafe fn pair_fields_avx512<const GATHERS: bool>(
+    (a, b): (&[u32], &[u32]),
+    (traits, x): (&[Traits], SharedSlice<f64>),
+    (domain, t, rule): FieldRules,
+    PairFields { lo, hi, pair_kinds, force, strength, exchange, c_a, c_b }: PairFields,
 ) {
     use crate::simd::{for_each_slot_vector, image_avx512};
     use std::arch::x86_64::*;
     let m = a.len();
     let whole = m.next_multiple_of(8);
-    assert!(b.len() == m && pair_kinds.len() == m);
+    assert!(b.len() == m && lo.len() >= whole && hi.len() >= whole);
+    assert!(pair_kinds.len() >= whole && force.len() >= whole && strength.len() >= whole);
     assert!(exchange.len() >= whole && c_a.len() >= whole && c_b.len() >= whole);
-    assert!(c_s.slot_count() == x.slot_count() && x.slot_count() <= i32::MAX as usize);
-    // Bit q: whether a pair of kinds q exchanges.
-    let rule = bit_mask(exchange_of);
-    let (rule, one) = (_mm256_set1_epi32(rule as i32), _mm256_set1_epi32(1));
+    assert!(x.slot_count() == traits.len() && !traits.is_empty());
+    // Bit q: whether a pair of kinds q exerts a force, and whether it exchanges; the strengths of
+    // the 9 pairs of kinds in the first of 16 lanes of two vectors.
+    let one = _mm256_set1_epi32(1);
+    let force_rule = _mm256_set1_epi32(bit_mask(&t.force) as i32);
+    let exchange_rule = _mm256_set1_epi32(rule.map_or(0, |(exchange_of, _)| bit_mask(exchange_of)) as i32);
+    const { assert!(PAIRS_OF_KINDS <= 16) };
+    let mut strengths = [0.0; 16];
+    strengths[..PAIRS_OF_KINDS].copy_from_slice(&t.a);
+    // SAFETY: the loads read the 16 entries of `strengths`.
+    let (strengths_low, strengths_high) =
+        unsafe { (_mm512_loadu_pd(strengths.as_ptr()), _mm512_loadu_pd(strengths.as_ptr().add(8))) };
     let (lx, half_x, neg_half_x) =
         (_mm512_set1_pd(domain.lx), _mm512_set1_pd(0.5 * domain.lx), _mm512_set1_pd(-0.5 * domain.lx));
+    // Of two vectors of (c_s, id and kind) pairs, the lanes of c_s and those of id and kind.
+    let (evens, odds) = (_mm512_set_epi64(14, 12, 10, 8, 6, 4, 2, 0), _mm512_set_epi64(15, 13, 11, 9, 7, 5, 3, 1));
+    let base = traits.as_ptr() as *const f64;
     for_each_slot_vector(a, b, |k, lanes, sa, sb| {
-        // SAFETY (this block): the masked load reads entries k..m; the reads at the slots read
-        // slots loaded (the caller's promise) or 0 past the end; the stores write entries
-        // k..k + 8 <= `whole`, inside the outputs by the assertions.
+        // SAFETY (this block): the loads read the traits of slots loaded, below `traits.len()`
+        // (the caller's promise), or of slot 0 past the end, aligned to 16 bytes; the reads of x
+        // likewise; the stores write entries k..k + 8 <= `whole`, inside the outputs by the
+        // assertions.
         unsafe {
-            let kinds =
-                _mm256_cvtepu8_epi32(_mm_maskz_loadu_epi8(u16::from(lanes), pair_kinds.as_ptr().add(k) as *const i8));
-            let allowed = _mm256_and_si256(_mm256_srlv_epi32(rule, kinds), one);
+            // The c_s and the id and kind of the 8 particles at `slots`.
+            let read = |slots: __m256i| {
+                let s = slots_of(slots);
+                let at = |l: usize| _mm_load_pd(base.add(2 * s[l] as usize));
+                let quad = |l: usize| _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(at(l)), at(l + 1));
+                let low = _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(quad(0)), quad(2));
+                let high = _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(quad(4)), quad(6));
+                let c = _mm512_permutex2var_pd(low, evens, high);
+                let tagged = _mm512_permutex2var_epi64(_mm512_castpd_si512(low), odds, _mm512_castpd_si512(high));
+                (c, _mm512_cvtepi64_epi32(tagged), _mm512_cvtepi64_epi32(_mm512_srli_epi64::<32>(tagged)))
+            };
+            let ((c_sa, id_a, kind_a), (c_sb, id_b, kind_b)) = (read(sa), read(sb));
+            _mm256_storeu_si256(lo.as_mut_ptr().add(k) as *mut __m256i, id_a);
+            _mm256_storeu_si256(hi.as_mut_ptr().add(k) as *mut __m256i, id_b);
+            // 3 kind_a + kind_b (ParticleKind::COUNT = 3), below 16.
+            const { assert!(ParticleKind::COUNT == 3) };
+            let q = _mm256_add_epi32(_mm256_add_epi32(kind_a, _mm256_add_epi32(kind_a, kind_a)), kind_b);
+            _mm_storel_epi64(pair_kinds.as_mut_ptr().add(k) as *mut __m128i, _mm256_cvtepi32_epi8(q));
+            // 0 or 1 per lane, the bytes of `bool`.
+            let forces = _mm256_and_si256(_mm256_srlv_epi32(force_rule, q), one);
+            _mm_storel_epi64(force.as_mut_ptr().add(k) as *mut __m128i, _mm256_cvtepi32_epi8(forces));
+            let s = _mm512_permutex2var_pd(strengths_low, _mm512_cvtepu32_epi64(q), strengths_high);
+            _mm512_storeu_pd(strength.as_mut_ptr().add(k), s);
+            let Some((_, across_x)) = rule else { return };
+            let allowed = _mm256_and_si256(_mm256_srlv_epi32(exchange_rule, q), one);
             let mut exchanges = _mm256_mask_test_epi32_mask(lanes, allowed, allowed);
             if !across_x {
                 let x_a = read_f64_lanes::<GATHERS>(lanes, sa, x.as_ptr());
@@ -854,70 +885,10 @@ unsafe fn concentrations_avx512<const GATHERS: bool>(
                 let image = image_avx512(raw_dx, lx, half_x, neg_half_x);
                 exchanges &= _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(image, raw_dx);
             }
-            let c_sa = read_f64_lanes::<GATHERS>(exchanges, sa, c_s.as_ptr());
-            let c_sb = read_f64_lanes::<GATHERS>(exchanges, sb, c_s.as_ptr());
-            _mm512_storeu_pd(c_a.as_mut_ptr().add(k), c_sa);
-            _mm512_storeu_pd(c_b.as_mut_ptr().add(k), c_sb);
-            // 0 or 1 per lane, the bytes of `bool`.
+            _mm512_storeu_pd(c_a.as_mut_ptr().add(k), _mm512_maskz_mov_pd(exchanges, c_sa));
+            _mm512_storeu_pd(c_b.as_mut_ptr().add(k), _mm512_maskz_mov_pd(exchanges, c_sb));
             let flags = _mm256_cvtepi32_epi8(_mm256_maskz_mov_epi32(exchanges, one));
             _mm_storel_epi64(exchange.as_mut_ptr().add(k) as *mut __m128i, flags);
-        }
-    });
-}
-
-/// [`SlotLoops::ids_and_kinds`] in AVX-512 vectors of 8 pairs: ids and kinds read at the slots
-/// (ids gathered where `GATHERS`), the force rule of the kinds read from a bit mask and the
-/// strength from the table in two vectors.
-///
-/// # Safety
-/// The CPU must support AVX-512F, VL and BW; every slot is below `id.len()` = `kind.len()`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512bw")]
-#[inline]
-unsafe fn ids_and_kinds_avx512<const GATHERS: bool>(
-    (a, b): (&[u32], &[u32]),
-    (id, kind): (&[u32], &[ParticleKind]),
-    t: &LaneTable,
-    PairFields { lo, hi, pair_kinds, force, strength }: PairFields,
-) {
-    use crate::simd::for_each_slot_vector;
-    use std::arch::x86_64::*;
-    let m = a.len();
-    let whole = m.next_multiple_of(8);
-    assert!(b.len() == m && lo.len() >= whole && hi.len() >= whole);
-    assert!(pair_kinds.len() >= whole && force.len() >= whole && strength.len() >= whole);
-    let n = id.len();
-    assert!(kind.len() == n && n <= i32::MAX as usize);
-    // Bit q: whether a pair of kinds q exerts a force; the strengths of the 9 pairs of kinds in
-    // the first of 16 lanes of two vectors.
-    let rule = bit_mask(&t.force);
-    let (rule, one) = (_mm256_set1_epi32(rule as i32), _mm256_set1_epi32(1));
-    const { assert!(PAIRS_OF_KINDS <= 16) };
-    let mut strengths = [0.0; 16];
-    strengths[..PAIRS_OF_KINDS].copy_from_slice(&t.a);
-    // SAFETY: the loads read the 16 entries of `strengths`.
-    let (strengths_low, strengths_high) =
-        unsafe { (_mm512_loadu_pd(strengths.as_ptr()), _mm512_loadu_pd(strengths.as_ptr().add(8))) };
-    let kinds = kind.as_ptr() as *const u8;
-    for_each_slot_vector(a, b, |k, lanes, sa, sb| {
-        // SAFETY (this block): the reads at the slots read the slots loaded, below n (the
-        // caller's promise), or 0 past the end (`ParticleKind` is a `u8`); the stores write
-        // entries k..k + 8 <= `whole`, inside the outputs by the assertions.
-        unsafe {
-            let id_a = read_u32_lanes::<GATHERS>(lanes, sa, id.as_ptr());
-            let id_b = read_u32_lanes::<GATHERS>(lanes, sb, id.as_ptr());
-            _mm256_storeu_si256(lo.as_mut_ptr().add(k) as *mut __m256i, id_a);
-            _mm256_storeu_si256(hi.as_mut_ptr().add(k) as *mut __m256i, id_b);
-            let (kind_a, kind_b) = (read_u8_lanes(sa, kinds), read_u8_lanes(sb, kinds));
-            // 3 kind_a + kind_b (ParticleKind::COUNT = 3), below 16.
-            const { assert!(ParticleKind::COUNT == 3) };
-            let q = _mm256_add_epi32(_mm256_add_epi32(kind_a, _mm256_add_epi32(kind_a, kind_a)), kind_b);
-            _mm_storel_epi64(pair_kinds.as_mut_ptr().add(k) as *mut __m128i, _mm256_cvtepi32_epi8(q));
-            // 0 or 1 per lane, the bytes of `bool`.
-            let forces = _mm256_and_si256(_mm256_srlv_epi32(rule, q), one);
-            _mm_storel_epi64(force.as_mut_ptr().add(k) as *mut __m128i, _mm256_cvtepi32_epi8(forces));
-            let s = _mm512_permutex2var_pd(strengths_low, _mm512_cvtepu32_epi64(q), strengths_high);
-            _mm512_storeu_pd(strength.as_mut_ptr().add(k), s);
         }
     });
 }
@@ -1020,45 +991,6 @@ unsafe fn read_f64_lanes<const GATHERS: bool>(
     }
 }
 
-/// The u32 at each of the 8 `slots` of `base`, 0 in the lanes outside `lanes`, as
-/// [`read_f64_lanes`] reads f64.
-///
-/// # Safety
-/// As for [`read_f64_lanes`].
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl")]
-#[inline]
-unsafe fn read_u32_lanes<const GATHERS: bool>(
-    lanes: std::arch::x86_64::__mmask8,
-    slots: std::arch::x86_64::__m256i,
-    base: *const u32,
-) -> std::arch::x86_64::__m256i {
-    use std::arch::x86_64::*;
-    // SAFETY (this block): every lane's slot indexes `base` (the caller's promise).
-    unsafe {
-        if GATHERS {
-            return _mm256_mmask_i32gather_epi32::<4>(_mm256_setzero_si256(), lanes, slots, base as *const i32);
-        }
-        let s = slots_of(slots);
-        _mm256_maskz_mov_epi32(lanes, lanes_of(|l| *base.add(s[l] as usize) as i32))
-    }
-}
-
-/// The byte at each of the 8 `slots` of `base`, widened to u32, by 8 scalar loads put together
-/// into the vector (there is no gather of bytes).
-///
-/// # Safety
-/// The CPU must support AVX-512F and AVX-512VL. Every lane's slot must be an index of the array
-/// at `base`, none of which any thread writes during the call.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl")]
-#[inline]
-unsafe fn read_u8_lanes(slots: std::arch::x86_64::__m256i, base: *const u8) -> std::arch::x86_64::__m256i {
-    let s = slots_of(slots);
-    // SAFETY: every lane's slot indexes `base` (the caller's promise).
-    lanes_of(|l| i32::from(unsafe { *base.add(s[l] as usize) }))
-}
-
 /// The 8 slots of a vector, to index with one by one.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl")]
@@ -1069,19 +1001,6 @@ fn slots_of(slots: std::arch::x86_64::__m256i) -> [u32; 8] {
     // SAFETY: the store writes the 8 entries of `s`.
     unsafe { _mm256_storeu_si256(s.as_mut_ptr() as *mut __m256i, slots) };
     s
-}
-
-/// The vector of 8 i32 lanes whose lane l is `lane(l)`, put together four to a 128-bit part.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl")]
-#[inline]
-fn lanes_of(lane: impl Fn(usize) -> i32) -> std::arch::x86_64::__m256i {
-    use std::arch::x86_64::*;
-    let quad = |l: usize| {
-        let v = _mm_insert_epi32::<1>(_mm_cvtsi32_si128(lane(l)), lane(l + 1));
-        _mm_insert_epi32::<3>(_mm_insert_epi32::<2>(v, lane(l + 2)), lane(l + 3))
-    };
-    _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(quad(0)), quad(4))
 }
 
 /// The blocks of the list that two workers share out: those of two adjacent segments (one, for
@@ -1188,12 +1107,15 @@ type Velocities<'a> = (SharedSlice<'a, f64>, SharedSlice<'a, f64>);
 #[inline(always)]
 fn run_worker<L: SlotLoops>(worker: &mut Worker, job: Job) -> usize {
     let Job { share, domain, p, vel, s } = job;
-    let Worker { sums, batch, records } = worker;
+    let Worker { sums, batch, records, traits } = worker;
     let substrate = s.exchange.is_some();
     sums.reset(p.len(), substrate);
     if L::READS_RECORDS {
         records.resize(p.len(), Record::default());
+        traits.resize(p.len(), Traits::default());
     }
+    let (id, kind) = (&p.id[..p.len()], &p.kind[..p.len()]);
+    let arrays = SlotReads { id, kind, x: p.x, y: p.y, vel, c_s: p.c_s, records: &[], traits: &[] };
     // The slots whose records this pass has written.
     let mut recorded = 0..0;
     let table = LaneTable::new(s);
@@ -1204,11 +1126,12 @@ fn run_worker<L: SlotLoops>(worker: &mut Worker, job: Job) -> usize {
             let window = segment.block_window(b);
             sums.widen(window.clone(), substrate);
             if L::READS_RECORDS {
-                record_window(records, &mut recorded, window, (p.x, p.y, vel));
+                let reads = SlotReads { records: &[], traits: &[], ..arrays };
+                record_window((records, traits), &mut recorded, window, reads);
             }
-            let reads = SlotReads { x: p.x, y: p.y, vel, records };
+            let reads = SlotReads { records, traits, ..arrays };
             batch.len = L::within_cutoff(batch, segment.entries(segment.block(b)), reads, domain);
-            gather_pairs::<L>(batch, &p, domain, s, &table);
+            gather_pairs::<L>(batch, reads, domain, s, &table);
             for first in (0..batch.len).step_by(LANES) {
                 evaluate_lanes(batch, first, s, &table);
             }
@@ -1232,8 +1155,9 @@ unsafe fn run_worker_avx2(worker: &mut Worker, job: Job) -> usize {
 
 /// [`run_worker`] compiled for AVX-512: the lanes of the noise and the kernels in 512-bit
 /// registers (the noise's u32 -> f64 conversion one instruction, where AVX2 emulates it), and
-/// the loops that read the particles at the pairs' slots as explicit gathers
-/// ([`Avx512Loops`]). The same bits as the portable build.
+/// the loops that read the particles at the pairs' slots in vectors, with explicit gathers for
+/// the positions of the exchange's test across x ([`Avx512Loops`]). The same bits as the
+/// portable build.
 ///
 /// # Safety
 /// The CPU must support AVX-512 F, DQ, VL and BW ([`Instructions::Avx512`]).
@@ -1243,9 +1167,9 @@ unsafe fn run_worker_avx512(worker: &mut Worker, job: Job) -> usize {
     run_worker::<Avx512Loops<true>>(worker, job)
 }
 
-/// [`run_worker`] compiled for AVX-512 as [`run_worker_avx512`], but with the reads at the
-/// pairs' slots as 8 scalar loads put together into each vector (`Avx512Loops<false>`), for CPUs
-/// whose gathers are slow. The same bits as the portable build.
+/// [`run_worker`] compiled for AVX-512 as [`run_worker_avx512`], but with the positions of the
+/// exchange's test across x read as 8 scalar loads put together into each vector
+/// (`Avx512Loops<false>`), for CPUs whose gathers are slow. The same bits as the portable build.
 ///
 /// # Safety
 /// The CPU must support AVX-512 F, DQ, VL and BW ([`Instructions::Avx512WithoutGathers`]).

@@ -24,11 +24,13 @@ pub enum Instructions {
     Portable,
     /// AVX2: 256-bit registers.
     Avx2,
-    /// AVX-512 F, DQ, VL and BW as [`Self::Avx512`], but with the particles at the 8 slots of a
-    /// vector read by 8 scalar loads put together into the vector rather than by one gather: for
-    /// CPUs whose gathers are slow.
+    /// AVX-512 F, DQ, VL and BW as [`Self::Avx512`], but with the positions at the 8 slots of a
+    /// vector that the exchange's test across the periodic x boundary reads read by 8 scalar
+    /// loads put together into the vector rather than by one gather: for CPUs whose gathers are
+    /// slow. (The rest of the pass reads the particles' records by plain loads in either set.)
     Avx512WithoutGathers,
-    /// AVX-512 F, DQ, VL and BW: 512-bit registers, mask registers, gathers and compress.
+    /// AVX-512 F, DQ, VL and BW: 512-bit registers, mask registers, compress, and gathers for
+    /// the positions of the exchange's test across the periodic x boundary.
     Avx512,
 }
 
@@ -71,7 +73,10 @@ impl Instructions {
 /// Skylake-SP VM: 17.6-21 ns per gather of 8 doubles; the pass about 16% faster reading one pair
 /// at a time, and about 9% faster again with the loads put together into vectors).
 /// A micro-benchmark of gathers against scalar loads did not tell the two apart reliably; the
-/// pass's own time does.
+/// pass's own time does. Since session 25 the pass reads positions, velocities, ids, kinds and
+/// concentrations from per-worker records by plain loads, so the two sets differ only in the
+/// positions that the substrate exchange reads for its test across the periodic x boundary:
+/// without substrate they run the same code.
 #[derive(Clone, Debug)]
 pub struct PassInstructions {
     /// The sets tried in turn (one: nothing to choose).
