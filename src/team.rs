@@ -459,6 +459,7 @@ impl<T, R> Slots<T, R> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::Barrier;
 
     #[test]
     fn every_member_runs_once_per_task_and_results_combine_in_item_order() {
@@ -542,15 +543,24 @@ mod tests {
         for (count, smallest) in [(0, 1), (1, 1), (90, 1), (1_000, 4), (20_000, 1)] {
             for slow in [None, Some(false), Some(true)] {
                 let taken = AtomicUsize::new(0);
+                // Both members start together; a slow one waits 1 ms before each claim, so that
+                // only a host that stalls the other member for milliseconds could let it take
+                // half (the test once failed with 300 us after each claim and no common start).
+                let start = Barrier::new(2);
                 let claims = |from_back: bool| {
                     let mut claims = FromBothEnds::new(&taken, count, smallest, from_back);
                     let mut mine = Vec::new();
+                    start.wait();
+                    let pause = || {
+                        if slow == Some(from_back) {
+                            std::thread::sleep(Duration::from_millis(1));
+                        }
+                    };
+                    pause();
                     for units in claims.by_ref() {
                         assert!(!units.is_empty());
                         mine.push(units);
-                        if slow == Some(from_back) {
-                            std::thread::sleep(Duration::from_micros(300));
-                        }
+                        pause();
                     }
                     (claims.meeting_point(), mine)
                 };
