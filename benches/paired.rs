@@ -20,8 +20,7 @@
 //! A sample is `Simulation::advance_by(10)` repeated, ten steps per call as a run takes them
 //! between field samples (as `step_poiseuille` in the `step` benchmarks), on the `poiseuille`
 //! preset, with a `team::Team` of the case's threads installed as the `run` command does. A
-//! first round, not reported, warms each case up (and steps it until its pair pass has chosen
-//! its instruction set by timing, `simd::PassInstructions`).
+//! first round, not reported, warms each case up.
 
 mod common;
 
@@ -31,7 +30,7 @@ use std::time::Instant;
 use biofilm_dpd::sim::Simulation;
 use biofilm_dpd::team::with_team;
 use clap::Parser;
-use common::{CHANNELS, config, pool, settle};
+use common::{CHANNELS, config, pool};
 use statrs::distribution::{Binomial, DiscreteCDF};
 
 /// Steps per call of `advance_by`: those between two field samples of a run.
@@ -120,8 +119,6 @@ fn main() {
 
 /// Seconds that `steps` steps of `sim` take, in calls of [`STEPS_PER_CALL`].
 fn sample(sim: &mut Simulation, steps: u64) -> f64 {
-    // First (untimed, in the warm-up round) so that no timed sample holds passes of the trial.
-    settle(sim);
     let start = Instant::now();
     for _ in 0..steps / STEPS_PER_CALL {
         sim.advance_by(STEPS_PER_CALL);

@@ -38,7 +38,7 @@
 
 mod common;
 
-use common::{CHANNELS, config, pool, settle};
+use common::{CHANNELS, config, pool};
 use std::hint::black_box;
 use std::sync::{Mutex, OnceLock};
 use std::time::Duration;
@@ -49,6 +49,7 @@ use biofilm_dpd::interactions::{PassSettings, Workspace, pair_pass};
 use biofilm_dpd::neighbours::PairList;
 use biofilm_dpd::rng::Stream;
 use biofilm_dpd::sim::Simulation;
+use biofilm_dpd::simd::Instructions;
 use biofilm_dpd::state::ParticleKind;
 use biofilm_dpd::substrate::ExchangeParams;
 use biofilm_dpd::team::with_team;
@@ -72,21 +73,17 @@ fn systems() -> &'static Mutex<Vec<System>> {
         let systems = CHANNELS
             .into_iter()
             .map(|(label, length)| {
-                let mut flow = Simulation::new(&config("poiseuille", length)).expect("poiseuille");
+                let flow = Simulation::new(&config("poiseuille", length)).expect("poiseuille");
                 let mut growth_cfg = config("fig2", length);
                 growth_cfg.run.equilibration = 0.0;
                 let mut growth = Simulation::new(&growth_cfg).expect("fig2");
                 growth.advance();
                 assert!(growth.inoculated, "fig2 not inoculated on the first step");
-                // Steps until each has chosen the instruction set of its pair pass by timing
-                // (`simd::PassInstructions`), which the per-phase benchmarks then use too.
-                settle(&mut flow);
-                settle(&mut growth);
                 eprintln!(
                     "system {label}: poiseuille {} particles, fig2 {} particles, pair pass in {:?}",
                     flow.particles.len(),
                     growth.particles.len(),
-                    flow.pass_instructions().expect("chosen")
+                    Instructions::widest()
                 );
                 System { label, flow, growth }
             })
@@ -107,7 +104,7 @@ fn settings<'a>(table: &'a PairTable, sim: &Simulation, exchange: Option<Exchang
         body_force: [0.0; ParticleKind::COUNT],
         store_forces: true,
         exchange_across_x: false,
-        instructions: sim.pass_instructions().expect("chosen when the system was built"),
+        instructions: Instructions::widest(),
     }
 }
 

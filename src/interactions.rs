@@ -69,6 +69,9 @@ struct Batch {
     /// kinds has one).
     strength: Vec<f64>,
     bond: Vec<Bond>,
+    /// 1 where the minimum image in x moved the pair (it interacts across the periodic x
+    /// boundary), else 0: written by the filter only when the exchange needs it.
+    across_x: Vec<u32>,
     /// c_s of both particles where the pair exchanges substrate, else 0.
     c_a: Vec<f64>,
     c_b: Vec<f64>,
@@ -97,6 +100,7 @@ impl Default for Batch {
             exchange: vec![false; n],
             strength: vec![0.0; n],
             bond: vec![NO_BOND; n],
+            across_x: vec![0; n],
             c_a: vec![0.0; n],
             c_b: vec![0.0; n],
             qx: vec![0; n],
@@ -267,9 +271,8 @@ pub struct PassSettings<'a> {
     /// the boundary is the inlet/outlet plane, where fresh fluid enters with the inlet
     /// concentration and the outlet has no diffusive flux back into the inlet.
     pub exchange_across_x: bool,
-    /// The instruction set the pass runs in: in a run, the variant of [`Instructions::widest`]
-    /// that its first passes found faster (`simd::PassInstructions`); any other the CPU offers
-    /// gives the same bits.
+    /// The instruction set the pass runs in: in a run, [`Instructions::widest`]; any other the
+    /// CPU offers gives the same bits.
     pub instructions: Instructions,
 }
 
@@ -398,18 +401,19 @@ fn exchange_lanes(
 /// into `batch`, and pads the last group of lanes with pairs that exert no force and exchange
 /// nothing.
 #[inline(always)]
-fn gather_pairs<L: SlotLoops>(batch: &mut Batch, p: SlotReads, domain: &Domain, s: &PassSettings, t: &LaneTable) {
+fn gather_pairs<L: SlotLoops>(batch: &mut Batch, p: SlotReads, s: &PassSettings, t: &LaneTable) {
     let m = batch.len;
     let padded = m.next_multiple_of(LANES);
-    let Batch { a, b, dx, dy, lo, hi, dvx, dvy, pair_kinds, force, exchange, strength, bond, c_a, c_b, .. } = batch;
-    let (a, b) = (&a[..m], &b[..m]);
+    let Batch { a, b, dx, dy, lo, hi, dvx, dvy, pair_kinds, force, exchange, strength, bond, across_x, c_a, c_b, .. } =
+        batch;
+    let (a, b, batch_across_x) = (&a[..m], &b[..m], &across_x[..]);
     let (lo, hi, dvx, dvy) = (&mut lo[..padded], &mut hi[..padded], &mut dvx[..padded], &mut dvy[..padded]);
     let (force, exchange, strength) = (&mut force[..padded], &mut exchange[..padded], &mut strength[..padded]);
     let (bond, c_a, c_b) = (&mut bond[..padded], &mut c_a[..padded], &mut c_b[..padded]);
     let pair_kinds = &mut pair_kinds[..padded];
     let fields = PairFields { lo, hi, pair_kinds, force, strength, exchange, c_a, c_b };
     let rule = s.exchange.is_some().then_some((&t.exchange, s.exchange_across_x));
-    L::pair_fields((a, b), p, (domain, t, rule), fields);
+    L::pair_fields(((a, b), &batch_across_x[..m]), p, (t, rule), fields);
     if t.bonds {
         for k in 0..m {
             bond[k] = t.bond[pair_kinds[k] as usize];
@@ -427,33 +431,25 @@ fn gather_pairs<L: SlotLoops>(batch: &mut Batch, p: SlotReads, domain: &Domain, 
 
 /// The exchange part of [`gather_pairs`] for pairs (`a`, `b`) of kinds `pair_kinds`: whether
 /// each pair exchanges substrate (`exchange_of` its kinds, and, unless `ACROSS_X`, it does not
-/// interact across the periodic x boundary, which the minimum image of the positions `x` in
-/// `domain` tells), and the concentrations `c_s` of both particles where it does (else 0).
+/// interact across the periodic x boundary, as the filter marked in `across_x`), and the
+/// concentrations `c_s` of both particles where it does (else 0).
 #[inline(always)]
 fn gather_concentrations<const ACROSS_X: bool>(
-    (a, b): (&[u32], &[u32]),
+    ((a, b), across_x): ((&[u32], &[u32]), &[u32]),
     pair_kinds: &[u8],
     c_s: SharedSlice<f64>,
-    (x, domain): (SharedSlice<f64>, &Domain),
     exchange_of: impl Fn(u8) -> bool,
     (exchange, c_a, c_b): (&mut [bool], &mut [f64], &mut [f64]),
 ) {
     let m = a.len();
-    assert!(b.len() == m && pair_kinds.len() == m);
+    assert!(b.len() == m && pair_kinds.len() == m && across_x.len() == m);
     let (exchange, c_a, c_b) = (&mut exchange[..m], &mut c_a[..m], &mut c_b[..m]);
-    let (lx, half_x) = (domain.lx, 0.5 * domain.lx);
     for k in 0..m {
         let (a, b) = (a[k] as usize, b[k] as usize);
         // SAFETY: the slots come from a list built for these particles (`pair_pass` checks the
         // count), in the worker's window, which no thread writes during the pass.
         let (c_sa, c_sb) = unsafe { (c_s.read(a), c_s.read(b)) };
-        let mut exchanges = exchange_of(pair_kinds[k]);
-        if !ACROSS_X {
-            // SAFETY: as above.
-            let raw_dx = unsafe { x.read(a) - x.read(b) };
-            // The minimum image, as the filter took it, moved the pair.
-            exchanges &= min_image(raw_dx, lx, half_x) == raw_dx;
-        }
+        let exchanges = exchange_of(pair_kinds[k]) & (ACROSS_X || across_x[k] == 0);
         exchange[k] = exchanges;
         c_a[k] = if exchanges { c_sa } else { 0.0 };
         c_b[k] = if exchanges { c_sb } else { 0.0 };
@@ -559,9 +555,10 @@ unsafe fn add_and_subtract(force: *mut i64, (a, b): (usize, usize), q: (i64, i64
 /// Every entry is written and the count advanced only for pairs within r_c, so the loop has no
 /// data-dependent branch (about 60% of the entries are kept). The arithmetic is that of the
 /// cell-list traversal: difference, then minimum image. `PERIODIC_Y` must be
-/// `domain.periodic_y`.
+/// `domain.periodic_y`; with `MARK_ACROSS_X`, the pairs that the image in x moved are marked in
+/// `batch.across_x`.
 #[inline(always)]
-fn gather_within_cutoff<const PERIODIC_Y: bool>(
+fn gather_within_cutoff<const PERIODIC_Y: bool, const MARK_ACROSS_X: bool>(
     batch: &mut Batch,
     entries: [&[u32]; 2],
     (x, y): (SharedSlice<f64>, SharedSlice<f64>),
@@ -575,7 +572,7 @@ fn gather_within_cutoff<const PERIODIC_Y: bool>(
     const { assert!(BLOCK.is_power_of_two()) };
     let mask = BLOCK - 1;
     let (ba, bb) = (&mut batch.a[..BLOCK], &mut batch.b[..BLOCK]);
-    let (bdx, bdy) = (&mut batch.dx[..BLOCK], &mut batch.dy[..BLOCK]);
+    let (bdx, bdy, across_x) = (&mut batch.dx[..BLOCK], &mut batch.dy[..BLOCK], &mut batch.across_x[..BLOCK]);
     let (lx, half_x) = (domain.lx, 0.5 * domain.lx);
     let (ly, half_y) = (domain.ly, 0.5 * domain.ly);
     // A local count keeps the loop-carried dependency in a register.
@@ -595,6 +592,9 @@ fn gather_within_cutoff<const PERIODIC_Y: bool>(
         bb[slot] = b as u32;
         bdx[slot] = dx;
         bdy[slot] = dy;
+        if MARK_ACROSS_X {
+            across_x[slot] = u32::from(dx != raw_dx);
+        }
         n += (r2 < 1.0) as usize;
     }
     n
@@ -617,10 +617,10 @@ struct PairFields<'b> {
     c_b: &'b mut [f64],
 }
 
-/// What [`SlotLoops::pair_fields`] needs besides the particles: the domain, the table of the
+/// What [`SlotLoops::pair_fields`] needs besides the pairs and the particles: the table of the
 /// pairs of kinds and, when substrate is exchanged, which pairs of kinds exchange and whether
 /// pairs across the periodic x boundary do.
-type FieldRules<'t> = (&'t Domain, &'t LaneTable, Option<(&'t [bool; PAIRS_OF_KINDS], bool)>);
+type FieldRules<'t> = (&'t LaneTable, Option<(&'t [bool; PAIRS_OF_KINDS], bool)>);
 
 /// The pass's loops that read the particles at the slots of its pairs (gathers), in one
 /// instruction set: [`ScalarLoops`] or [`Avx512Loops`], which give the same bits.
@@ -630,15 +630,17 @@ trait SlotLoops {
     const READS_RECORDS: bool;
 
     /// The listed pairs `entries` within r_c into `batch`, with their separations and velocity
-    /// differences; returns their count ([`gather_within_cutoff`]).
-    fn within_cutoff(batch: &mut Batch, entries: [&[u32]; 2], particles: SlotReads, domain: &Domain) -> usize;
+    /// differences and, with `mark_across_x`, whether the image in x moved them; returns their
+    /// count ([`gather_within_cutoff`]).
+    fn within_cutoff(batch: &mut Batch, entries: [&[u32]; 2], particles: SlotReads, domain: &Domain, mark_across_x: bool)
+    -> usize;
 
     /// For the pairs of slots (`a`, `b`), the [`PairFields`]: ids, what the table gives for the
     /// pair's kinds and, when substrate is exchanged, whether the pair exchanges (the rule of its
-    /// kinds and, unless pairs across x do, not across the periodic x boundary) and the
-    /// concentrations ([`gather_concentrations`]). The fields may be written past `a.len()` up to
+    /// kinds and, unless pairs across x do, not across the periodic x boundary, as the filter
+    /// marked in `across_x`) and the concentrations ([`gather_concentrations`]). The fields may be written past `a.len()` up to
     /// the next multiple of 8 (padding: set afterwards, or, for the kinds' index, never read).
-    fn pair_fields(slots: (&[u32], &[u32]), particles: SlotReads, rules: FieldRules, out: PairFields);
+    fn pair_fields(pairs: ((&[u32], &[u32]), &[u32]), particles: SlotReads, rules: FieldRules, out: PairFields);
 }
 
 /// What the slot loops read of the particles: ids, kinds, positions (`x`, `y`) [r_c], predicted
@@ -710,11 +712,13 @@ impl SlotLoops for ScalarLoops {
     const READS_RECORDS: bool = false;
 
     #[inline(always)]
-    fn within_cutoff(batch: &mut Batch, entries: [&[u32]; 2], p: SlotReads, domain: &Domain) -> usize {
-        let m = if domain.periodic_y {
-            gather_within_cutoff::<true>(batch, entries, (p.x, p.y), domain)
-        } else {
-            gather_within_cutoff::<false>(batch, entries, (p.x, p.y), domain)
+    fn within_cutoff(batch: &mut Batch, entries: [&[u32]; 2], p: SlotReads, domain: &Domain, mark: bool) -> usize {
+        let positions = (p.x, p.y);
+        let m = match (domain.periodic_y, mark) {
+            (true, true) => gather_within_cutoff::<true, true>(batch, entries, positions, domain),
+            (true, false) => gather_within_cutoff::<true, false>(batch, entries, positions, domain),
+            (false, true) => gather_within_cutoff::<false, true>(batch, entries, positions, domain),
+            (false, false) => gather_within_cutoff::<false, false>(batch, entries, positions, domain),
         };
         let (vx, vy) = p.vel;
         let (a, b, dvx, dvy) = (&batch.a[..m], &batch.b[..m], &mut batch.dvx[..m], &mut batch.dvy[..m]);
@@ -732,9 +736,9 @@ impl SlotLoops for ScalarLoops {
 
     #[inline(always)]
     fn pair_fields(
-        (a, b): (&[u32], &[u32]),
+        ((a, b), across_x): ((&[u32], &[u32]), &[u32]),
         p: SlotReads,
-        (domain, t, rule): FieldRules,
+        (t, rule): FieldRules,
         PairFields { lo, hi, pair_kinds, force, strength, exchange, c_a, c_b }: PairFields,
     ) {
         let (id, kind) = (p.id, p.kind);
@@ -760,75 +764,69 @@ impl SlotLoops for ScalarLoops {
             force[k] = t.force[q];
             strength[k] = t.a[q];
         }
-        if let Some((exchange_of, across_x)) = rule {
+        if let Some((exchange_of, pairs_across_x)) = rule {
             let exchange_of = |q: u8| exchange_of[q as usize];
-            let (slots, pair_kinds, out) = ((a, b), &pair_kinds[..m], (exchange, c_a, c_b));
-            if across_x {
-                gather_concentrations::<true>(slots, pair_kinds, p.c_s, (p.x, domain), exchange_of, out);
+            let (pairs, pair_kinds, out) = (((a, b), across_x), &pair_kinds[..m], (exchange, c_a, c_b));
+            if pairs_across_x {
+                gather_concentrations::<true>(pairs, pair_kinds, p.c_s, exchange_of, out);
             } else {
-                gather_concentrations::<false>(slots, pair_kinds, p.c_s, (p.x, domain), exchange_of, out);
+                gather_concentrations::<false>(pairs, pair_kinds, p.c_s, exchange_of, out);
             }
         }
     }
 }
 
 /// The slot loops in AVX-512 vectors of 8 pairs, with compress for the filter; they read the
-/// particles' [`Record`]s and [`Traits`] (one load each per particle of a pair), and, for the
-/// exchange's test across the periodic x boundary, the positions at the 8 slots of a vector by one
-/// gather instruction where `GATHERS`, else by 8 scalar loads put together into the vector
-/// ([`read_f64_lanes`]), for CPUs whose microcode serialises gathers. Only
-/// [`run_worker_avx512`] and [`run_worker_avx512_without_gathers`] use them, once the CPU's
-/// support is checked.
+/// particles' [`Record`]s and [`Traits`], one load each per particle of a pair. Only
+/// [`run_worker_avx512`] uses them, once the CPU's support is checked.
 #[cfg(target_arch = "x86_64")]
-struct Avx512Loops<const GATHERS: bool>;
+struct Avx512Loops;
 
 #[cfg(target_arch = "x86_64")]
-impl<const GATHERS: bool> SlotLoops for Avx512Loops<GATHERS> {
+impl SlotLoops for Avx512Loops {
     const READS_RECORDS: bool = true;
 
     #[inline(always)]
-    fn within_cutoff(batch: &mut Batch, entries: [&[u32]; 2], p: SlotReads, domain: &Domain) -> usize {
-        // SAFETY: used only in `run_worker_avx512*`, on a CPU with AVX-512; every entry is a slot
+    fn within_cutoff(batch: &mut Batch, entries: [&[u32]; 2], p: SlotReads, domain: &Domain, mark: bool) -> usize {
+        // SAFETY: used only in `run_worker_avx512`, on a CPU with AVX-512; every entry is a slot
         // of the particles (`pair_pass` checks the list's count) whose record the worker wrote
         // for this pass (`record_window`).
-        unsafe { within_cutoff_avx512(batch, entries, p.records, domain) }
+        unsafe { within_cutoff_avx512(batch, entries, p.records, domain, mark) }
     }
 
     #[inline(always)]
-    fn pair_fields(slots: (&[u32], &[u32]), p: SlotReads, rules: FieldRules, out: PairFields) {
-        // SAFETY: used only in `run_worker_avx512*`, on a CPU with AVX-512; the slots come from a
+    fn pair_fields(pairs: ((&[u32], &[u32]), &[u32]), p: SlotReads, rules: FieldRules, out: PairFields) {
+        // SAFETY: used only in `run_worker_avx512`, on a CPU with AVX-512; the slots come from a
         // list built for these particles (`pair_pass` checks the count), whose traits the worker
         // wrote for this pass (`record_window`).
-        unsafe { pair_fields_avx512::<GATHERS>(slots, (p.traits, p.x), rules, out) }
+        unsafe { pair_fields_avx512(pairs, p.traits, rules, out) }
     }
 }
 
 /// [`SlotLoops::pair_fields`] in AVX-512 vectors of 8 pairs: the [`Traits`] of both particles
 /// read by one 128-bit load each and transposed into vectors of c_s, ids and kinds; the force and
 /// exchange rules of the pair's kinds read from bit masks and the strength from the table in two
-/// vectors; for the test across the periodic x boundary, the positions `x` read at the slots
-/// (gathered where `GATHERS`), with the comparisons of [`gather_concentrations`].
+/// vectors, and the filter's marks of the pairs across x, as [`gather_concentrations`] reads them.
 ///
 /// # Safety
-/// The CPU must support AVX-512F, DQ, VL and BW; every slot is below `traits.len()` =
-/// `x.slot_count()`, and no thread writes the traits or positions during the call.
+/// The CPU must support AVX-512F, DQ, VL and BW; every slot is below `traits.len()`, and no thread
+/// writes the traits during the call.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw")]
 #[inline]
-unsafe fn pair_fields_avx512<const GATHERS: bool>(
-    (a, b): (&[u32], &[u32]),
-    (traits, x): (&[Traits], SharedSlice<f64>),
-    (domain, t, rule): FieldRules,
+unsafe fn pair_fields_avx512(
+    ((a, b), across_x): ((&[u32], &[u32]), &[u32]),
+    traits: &[Traits],
+    (t, rule): FieldRules,
     PairFields { lo, hi, pair_kinds, force, strength, exchange, c_a, c_b }: PairFields,
 ) {
-    use crate::simd::{for_each_slot_vector, image_avx512};
+    use crate::simd::for_each_slot_vector;
     use std::arch::x86_64::*;
     let m = a.len();
     let whole = m.next_multiple_of(8);
-    assert!(b.len() == m && lo.len() >= whole && hi.len() >= whole);
+    assert!(b.len() == m && across_x.len() == m && lo.len() >= whole && hi.len() >= whole);
     assert!(pair_kinds.len() >= whole && force.len() >= whole && strength.len() >= whole);
-    assert!(exchange.len() >= whole && c_a.len() >= whole && c_b.len() >= whole);
-    assert!(x.slot_count() == traits.len() && !traits.is_empty());
+    assert!(exchange.len() >= whole && c_a.len() >= whole && c_b.len() >= whole && !traits.is_empty());
     // Bit q: whether a pair of kinds q exerts a force, and whether it exchanges; the strengths of
     // the 9 pairs of kinds in the first of 16 lanes of two vectors.
     let one = _mm256_set1_epi32(1);
@@ -840,16 +838,14 @@ unsafe fn pair_fields_avx512<const GATHERS: bool>(
     // SAFETY: the loads read the 16 entries of `strengths`.
     let (strengths_low, strengths_high) =
         unsafe { (_mm512_loadu_pd(strengths.as_ptr()), _mm512_loadu_pd(strengths.as_ptr().add(8))) };
-    let (lx, half_x, neg_half_x) =
-        (_mm512_set1_pd(domain.lx), _mm512_set1_pd(0.5 * domain.lx), _mm512_set1_pd(-0.5 * domain.lx));
     // Of two vectors of (c_s, id and kind) pairs, the lanes of c_s and those of id and kind.
     let (evens, odds) = (_mm512_set_epi64(14, 12, 10, 8, 6, 4, 2, 0), _mm512_set_epi64(15, 13, 11, 9, 7, 5, 3, 1));
     let base = traits.as_ptr() as *const f64;
     for_each_slot_vector(a, b, |k, lanes, sa, sb| {
         // SAFETY (this block): the loads read the traits of slots loaded, below `traits.len()`
-        // (the caller's promise), or of slot 0 past the end, aligned to 16 bytes; the reads of x
-        // likewise; the stores write entries k..k + 8 <= `whole`, inside the outputs by the
-        // assertions.
+        // (the caller's promise), or of slot 0 past the end, aligned to 16 bytes, and the marks
+        // of entries k..m; the stores write entries k..k + 8 <= `whole`, inside the outputs by
+        // the assertions.
         unsafe {
             // The c_s and the id and kind of the 8 particles at `slots`.
             let read = |slots: __m256i| {
@@ -874,16 +870,12 @@ unsafe fn pair_fields_avx512<const GATHERS: bool>(
             _mm_storel_epi64(force.as_mut_ptr().add(k) as *mut __m128i, _mm256_cvtepi32_epi8(forces));
             let s = _mm512_permutex2var_pd(strengths_low, _mm512_cvtepu32_epi64(q), strengths_high);
             _mm512_storeu_pd(strength.as_mut_ptr().add(k), s);
-            let Some((_, across_x)) = rule else { return };
+            let Some((_, pairs_across_x)) = rule else { return };
             let allowed = _mm256_and_si256(_mm256_srlv_epi32(exchange_rule, q), one);
             let mut exchanges = _mm256_mask_test_epi32_mask(lanes, allowed, allowed);
-            if !across_x {
-                let x_a = read_f64_lanes::<GATHERS>(lanes, sa, x.as_ptr());
-                let x_b = read_f64_lanes::<GATHERS>(lanes, sb, x.as_ptr());
-                let raw_dx = _mm512_sub_pd(x_a, x_b);
-                // The minimum image, as the filter took it, moved the pair.
-                let image = image_avx512(raw_dx, lx, half_x, neg_half_x);
-                exchanges &= _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(image, raw_dx);
+            if !pairs_across_x {
+                let moved = _mm256_maskz_loadu_epi32(lanes, across_x.as_ptr().add(k) as *const i32);
+                exchanges = _mm256_mask_testn_epi32_mask(exchanges, moved, moved);
             }
             _mm512_storeu_pd(c_a.as_mut_ptr().add(k), _mm512_maskz_mov_pd(exchanges, c_sa));
             _mm512_storeu_pd(c_b.as_mut_ptr().add(k), _mm512_maskz_mov_pd(exchanges, c_sb));
@@ -906,7 +898,13 @@ unsafe fn pair_fields_avx512<const GATHERS: bool>(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl")]
 #[inline]
-unsafe fn within_cutoff_avx512(batch: &mut Batch, entries: [&[u32]; 2], records: &[Record], domain: &Domain) -> usize {
+unsafe fn within_cutoff_avx512(
+    batch: &mut Batch,
+    entries: [&[u32]; 2],
+    records: &[Record],
+    domain: &Domain,
+    mark_across_x: bool,
+) -> usize {
     use crate::simd::{for_each_slot_vector, image_avx512};
     use std::arch::x86_64::*;
     let [first, second] = entries;
@@ -916,7 +914,7 @@ unsafe fn within_cutoff_avx512(batch: &mut Batch, entries: [&[u32]; 2], records:
     const { assert!(BLOCK.is_multiple_of(8)) };
     assert!(len <= BLOCK && second.len() == len && batch.a.len() >= BLOCK && batch.b.len() >= BLOCK);
     assert!(batch.dx.len() >= BLOCK && batch.dy.len() >= BLOCK);
-    assert!(batch.dvx.len() >= BLOCK && batch.dvy.len() >= BLOCK && !records.is_empty());
+    assert!(batch.dvx.len() >= BLOCK && batch.dvy.len() >= BLOCK && batch.across_x.len() >= BLOCK && !records.is_empty());
     let (lx, half_x, neg_half_x) =
         (_mm512_set1_pd(domain.lx), _mm512_set1_pd(0.5 * domain.lx), _mm512_set1_pd(-0.5 * domain.lx));
     let (ly, half_y, neg_half_y) =
@@ -940,7 +938,8 @@ unsafe fn within_cutoff_avx512(batch: &mut Batch, entries: [&[u32]; 2], records:
             let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
             let (xs_01, ys_01) = (_mm512_unpacklo_pd(r0, r1), _mm512_unpackhi_pd(r0, r1));
             let (xs_23, ys_23) = (_mm512_unpacklo_pd(r2, r3), _mm512_unpackhi_pd(r2, r3));
-            let dx = image_avx512(_mm512_permutex2var_pd(xs_01, firsts, xs_23), lx, half_x, neg_half_x);
+            let raw_dx = _mm512_permutex2var_pd(xs_01, firsts, xs_23);
+            let dx = image_avx512(raw_dx, lx, half_x, neg_half_x);
             let raw_dy = _mm512_permutex2var_pd(ys_01, firsts, ys_23);
             let dy = if domain.periodic_y { image_avx512(raw_dy, ly, half_y, neg_half_y) } else { raw_dy };
             let dvx = _mm512_permutex2var_pd(xs_01, seconds, xs_23);
@@ -953,42 +952,15 @@ unsafe fn within_cutoff_avx512(batch: &mut Batch, entries: [&[u32]; 2], records:
             _mm512_storeu_pd(batch.dy.as_mut_ptr().add(n), _mm512_maskz_compress_pd(keep, dy));
             _mm512_storeu_pd(batch.dvx.as_mut_ptr().add(n), _mm512_maskz_compress_pd(keep, dvx));
             _mm512_storeu_pd(batch.dvy.as_mut_ptr().add(n), _mm512_maskz_compress_pd(keep, dvy));
+            if mark_across_x {
+                let moved = _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(dx, raw_dx);
+                let marks = _mm256_maskz_compress_epi32(keep, _mm256_maskz_mov_epi32(moved, _mm256_set1_epi32(1)));
+                _mm256_storeu_si256(batch.across_x.as_mut_ptr().add(n) as *mut __m256i, marks);
+            }
             n += keep.count_ones() as usize;
         }
     });
     n
-}
-
-/// The f64 at each of the 8 `slots` of `base`, 0 in the lanes outside `lanes`: one gather
-/// instruction where `GATHERS`, else 8 scalar loads put together into the vector (two per 128-bit
-/// part, then the parts inserted), which is faster where microcode serialises gathers (the
-/// mitigation of Gather Data Sampling on Skylake to Ice Lake).
-///
-/// # Safety
-/// The CPU must support AVX-512F and AVX-512VL. Every lane's slot, inside `lanes` or not, must be
-/// an index of the array at `base`, none of which any thread writes during the call (the slot
-/// vectors of [`crate::simd::for_each_slot_vector`] hold 0 past the end).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl")]
-#[inline]
-unsafe fn read_f64_lanes<const GATHERS: bool>(
-    lanes: std::arch::x86_64::__mmask8,
-    slots: std::arch::x86_64::__m256i,
-    base: *const f64,
-) -> std::arch::x86_64::__m512d {
-    use std::arch::x86_64::*;
-    // SAFETY (this block): every lane's slot indexes `base` (the caller's promise).
-    unsafe {
-        if GATHERS {
-            return _mm512_mask_i32gather_pd::<8>(_mm512_setzero_pd(), lanes, slots, base);
-        }
-        let s = slots_of(slots);
-        let at = |l: usize| base.add(s[l] as usize);
-        let pair = |l: usize| _mm_loadh_pd(_mm_load_sd(at(l)), at(l + 1));
-        let low = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(pair(0)), pair(2));
-        let high = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(pair(4)), pair(6));
-        _mm512_maskz_mov_pd(lanes, _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(low), high))
-    }
 }
 
 /// The 8 slots of a vector, to index with one by one.
@@ -1119,6 +1091,7 @@ fn run_worker<L: SlotLoops>(worker: &mut Worker, job: Job) -> usize {
     // The slots whose records this pass has written.
     let mut recorded = 0..0;
     let table = LaneTable::new(s);
+    let mark_across_x = substrate && !s.exchange_across_x;
     let mut claims = share.claims();
     for blocks in claims.by_ref() {
         for b in blocks {
@@ -1130,8 +1103,8 @@ fn run_worker<L: SlotLoops>(worker: &mut Worker, job: Job) -> usize {
                 record_window((records, traits), &mut recorded, window, reads);
             }
             let reads = SlotReads { records, traits, ..arrays };
-            batch.len = L::within_cutoff(batch, segment.entries(segment.block(b)), reads, domain);
-            gather_pairs::<L>(batch, reads, domain, s, &table);
+            batch.len = L::within_cutoff(batch, segment.entries(segment.block(b)), reads, domain, mark_across_x);
+            gather_pairs::<L>(batch, reads, s, &table);
             for first in (0..batch.len).step_by(LANES) {
                 evaluate_lanes(batch, first, s, &table);
             }
@@ -1155,28 +1128,15 @@ unsafe fn run_worker_avx2(worker: &mut Worker, job: Job) -> usize {
 
 /// [`run_worker`] compiled for AVX-512: the lanes of the noise and the kernels in 512-bit
 /// registers (the noise's u32 -> f64 conversion one instruction, where AVX2 emulates it), and
-/// the loops that read the particles at the pairs' slots in vectors, with explicit gathers for
-/// the positions of the exchange's test across x ([`Avx512Loops`]). The same bits as the
-/// portable build.
+/// the loops that read the particles at the pairs' slots in vectors ([`Avx512Loops`]). The same
+/// bits as the portable build.
 ///
 /// # Safety
 /// The CPU must support AVX-512 F, DQ, VL and BW ([`Instructions::Avx512`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl,avx512bw")]
 unsafe fn run_worker_avx512(worker: &mut Worker, job: Job) -> usize {
-    run_worker::<Avx512Loops<true>>(worker, job)
-}
-
-/// [`run_worker`] compiled for AVX-512 as [`run_worker_avx512`], but with the positions of the
-/// exchange's test across x read as 8 scalar loads put together into each vector
-/// (`Avx512Loops<false>`), for CPUs whose gathers are slow. The same bits as the portable build.
-///
-/// # Safety
-/// The CPU must support AVX-512 F, DQ, VL and BW ([`Instructions::Avx512WithoutGathers`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl,avx512bw")]
-unsafe fn run_worker_avx512_without_gathers(worker: &mut Worker, job: Job) -> usize {
-    run_worker::<Avx512Loops<false>>(worker, job)
+    run_worker::<Avx512Loops>(worker, job)
 }
 
 /// [`run_worker`] in the instruction set `settings.instructions`.
@@ -1194,13 +1154,6 @@ fn run_worker_dispatch(worker: &mut Worker, job: Job) -> usize {
             assert!(Instructions::available().contains(&Instructions::Avx512), "the CPU lacks AVX-512");
             // SAFETY: AVX-512 support was just checked.
             unsafe { run_worker_avx512(worker, job) }
-        }
-        #[cfg(target_arch = "x86_64")]
-        Instructions::Avx512WithoutGathers => {
-            let available = Instructions::available().contains(&Instructions::Avx512WithoutGathers);
-            assert!(available, "the CPU lacks AVX-512");
-            // SAFETY: AVX-512 support was just checked.
-            unsafe { run_worker_avx512_without_gathers(worker, job) }
         }
         #[cfg(not(target_arch = "x86_64"))]
         _ => run_worker::<ScalarLoops>(worker, job),

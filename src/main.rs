@@ -189,7 +189,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
                 summary.output_steps.len(),
                 summary.wall_seconds,
                 summary.steps_and_rebuilds.0 as f64 / summary.steps_and_rebuilds.1.max(1) as f64,
-                summary.pass_instructions.map_or("the sets still on trial".to_string(), |i| format!("{i:?}")),
+                format!("{:?}", summary.pass_instructions),
                 last.time,
                 last.temperature,
                 last.biofilm_count,

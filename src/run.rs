@@ -37,8 +37,8 @@ pub struct RunSummary {
     pub wall_seconds: f64,
     /// Steps taken in this run, and rebuilds of the Verlet pair list among them.
     pub steps_and_rebuilds: (u64, u64),
-    /// The instruction set the pair pass kept (`None` when the run ended during the trial).
-    pub pass_instructions: Option<Instructions>,
+    /// The instruction set the pair pass ran in (the widest the CPU offers).
+    pub pass_instructions: Instructions,
 }
 
 /// Steps at which outputs are written: every `output.interval` from the start, and the panel
@@ -213,7 +213,7 @@ fn drive(
         output_steps: steps,
         wall_seconds: start.elapsed().as_secs_f64(),
         steps_and_rebuilds: (sim.step - first_step, sim.pair_list().generation() - first_generation),
-        pass_instructions: sim.pass_instructions(),
+        pass_instructions: Instructions::widest(),
     })
 }
 

@@ -2,7 +2,6 @@
 
 use multiversion::multiversion;
 use std::borrow::Cow;
-use std::time::Instant;
 
 use crate::biomass;
 use crate::cells::{CellList, Domain, brute_force_pairs};
@@ -13,7 +12,7 @@ use crate::integrate;
 use crate::interactions::{PassSettings, Workspace, brute_force_forces, pair_pass};
 use crate::neighbours::{Drift, PairList, listed_pairs_within_cutoff};
 use crate::rng::{Stream, setup_rng};
-use crate::simd::{Instructions, PassInstructions};
+use crate::simd::Instructions;
 use crate::state::{
     Chunk, PIECE, ParticleKind, Particles, PermuteScratch, apply_permutation, chunk_len, claim_for_writing,
 };
@@ -89,8 +88,6 @@ pub struct Simulation {
     /// What the health test made during the last step found wrong (see [`Self::step_health`]).
     step_failure: Option<String>,
     sort_scratch: PermuteScratch,
-    /// The instruction set of the pair pass, chosen by timing the first passes (speed only).
-    pass_instructions: PassInstructions,
 }
 
 impl Simulation {
@@ -179,7 +176,6 @@ impl Simulation {
             spread_scratch: Vec::new(),
             step_failure: None,
             sort_scratch: PermuteScratch::default(),
-            pass_instructions: PassInstructions::new(),
         }
     }
 
@@ -313,17 +309,7 @@ impl Simulation {
         let vel = (&mut self.pred_vx[..], &mut self.pred_vy[..]);
         let (p, rate, work) = (&mut self.particles, &mut self.rate, &mut self.work);
         let finish = |c: &mut Chunk, predicted: (&mut [f64], &mut [f64])| finish(c, predicted, &mover);
-        settings.instructions = self.pass_instructions.next();
-        let start = Instant::now();
-        let result = pair_pass(&self.pairs, &self.domain, p, vel, &settings, rate, work, finish, combine);
-        self.pass_instructions.record(settings.instructions, start.elapsed().as_secs_f64());
-        result
-    }
-
-    /// The instruction set the pair pass kept after timing its first passes (`None` while they
-    /// are still being tried); the same bits in any.
-    pub fn pass_instructions(&self) -> Option<Instructions> {
-        self.pass_instructions.chosen()
+        pair_pass(&self.pairs, &self.domain, p, vel, &settings, rate, work, finish, combine)
     }
 
     /// [`Self::compute_forces`] with nothing after the sums.

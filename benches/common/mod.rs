@@ -2,7 +2,6 @@
 
 use biofilm_dpd::config::Config;
 use biofilm_dpd::presets::preset;
-use biofilm_dpd::sim::Simulation;
 use rayon::{ThreadPool, ThreadPoolBuilder};
 
 /// The paper channel (50 x 20 with walls, 4,400 particles) and a channel 25 times longer and
@@ -27,12 +26,4 @@ pub fn config(name: &str, size: Option<(f64, f64)>) -> Config {
 /// A rayon pool of `threads` threads.
 pub fn pool(threads: usize) -> ThreadPool {
     ThreadPoolBuilder::new().num_threads(threads).build().expect("rayon pool")
-}
-
-/// Steps `sim` until its pair pass has chosen its instruction set by timing its first passes
-/// (`simd::PassInstructions`), so that what is timed afterwards holds no pass of the trial.
-pub fn settle(sim: &mut Simulation) {
-    while sim.pass_instructions().is_none() {
-        sim.advance();
-    }
 }
