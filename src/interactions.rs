@@ -404,8 +404,9 @@ fn exchange_lanes(
 fn gather_pairs<L: SlotLoops>(batch: &mut Batch, p: SlotReads, s: &PassSettings, t: &LaneTable) {
     let m = batch.len;
     let padded = m.next_multiple_of(LANES);
-    let Batch { a, b, dx, dy, lo, hi, dvx, dvy, pair_kinds, force, exchange, strength, bond, across_x, c_a, c_b, .. } =
-        batch;
+    let Batch {
+        a, b, dx, dy, lo, hi, dvx, dvy, pair_kinds, force, exchange, strength, bond, across_x, c_a, c_b, ..
+    } = batch;
     let (a, b, batch_across_x) = (&a[..m], &b[..m], &across_x[..]);
     let (lo, hi, dvx, dvy) = (&mut lo[..padded], &mut hi[..padded], &mut dvx[..padded], &mut dvy[..padded]);
     let (force, exchange, strength) = (&mut force[..padded], &mut exchange[..padded], &mut strength[..padded]);
@@ -600,7 +601,7 @@ fn gather_within_cutoff<const PERIODIC_Y: bool, const MARK_ACROSS_X: bool>(
     n
 }
 
-/// What [`SlotLoops::ids_and_kinds`] writes per pair (a, b) of a batch.
+/// What [`SlotLoops::pair_fields`] writes per pair (a, b) of a batch.
 struct PairFields<'b> {
     /// The ids id[a] and id[b].
     lo: &'b mut [u32],
@@ -625,21 +626,27 @@ type FieldRules<'t> = (&'t LaneTable, Option<(&'t [bool; PAIRS_OF_KINDS], bool)>
 /// The pass's loops that read the particles at the slots of its pairs (gathers), in one
 /// instruction set: [`ScalarLoops`] or [`Avx512Loops`], which give the same bits.
 trait SlotLoops {
-    /// Whether [`Self::within_cutoff`] reads the particles' [`Record`]s (which the worker then
+    /// Whether the loops read the particles' [`Record`]s and [`Traits`] (which the worker then
     /// writes for the slots of its blocks) rather than their arrays.
     const READS_RECORDS: bool;
 
     /// The listed pairs `entries` within r_c into `batch`, with their separations and velocity
     /// differences and, with `mark_across_x`, whether the image in x moved them; returns their
     /// count ([`gather_within_cutoff`]).
-    fn within_cutoff(batch: &mut Batch, entries: [&[u32]; 2], particles: SlotReads, domain: &Domain, mark_across_x: bool)
-    -> usize;
+    fn within_cutoff(
+        batch: &mut Batch,
+        entries: [&[u32]; 2],
+        particles: SlotReads,
+        domain: &Domain,
+        mark_across_x: bool,
+    ) -> usize;
 
     /// For the pairs of slots (`a`, `b`), the [`PairFields`]: ids, what the table gives for the
     /// pair's kinds and, when substrate is exchanged, whether the pair exchanges (the rule of its
     /// kinds and, unless pairs across x do, not across the periodic x boundary, as the filter
-    /// marked in `across_x`) and the concentrations ([`gather_concentrations`]). The fields may be written past `a.len()` up to
-    /// the next multiple of 8 (padding: set afterwards, or, for the kinds' index, never read).
+    /// marked in `across_x`) and the concentrations ([`gather_concentrations`]). The fields may
+    /// be written past `a.len()` up to the next multiple of 8 (padding: set afterwards, or, for
+    /// the kinds' index, never read).
     fn pair_fields(pairs: ((&[u32], &[u32]), &[u32]), particles: SlotReads, rules: FieldRules, out: PairFields);
 }
 
@@ -688,7 +695,11 @@ fn record_window(
     p: SlotReads,
 ) {
     let (before, widened) = (recorded.clone(), hull(recorded, &window));
-    let fresh = if before.is_empty() { [widened.clone(), 0..0] } else { [widened.start..before.start, before.end..widened.end] };
+    let fresh = if before.is_empty() {
+        [widened.clone(), 0..0]
+    } else {
+        [widened.start..before.start, before.end..widened.end]
+    };
     let (vx, vy) = p.vel;
     for part in fresh {
         for s in part {
@@ -914,7 +925,9 @@ unsafe fn within_cutoff_avx512(
     const { assert!(BLOCK.is_multiple_of(8)) };
     assert!(len <= BLOCK && second.len() == len && batch.a.len() >= BLOCK && batch.b.len() >= BLOCK);
     assert!(batch.dx.len() >= BLOCK && batch.dy.len() >= BLOCK);
-    assert!(batch.dvx.len() >= BLOCK && batch.dvy.len() >= BLOCK && batch.across_x.len() >= BLOCK && !records.is_empty());
+    assert!(
+        batch.dvx.len() >= BLOCK && batch.dvy.len() >= BLOCK && batch.across_x.len() >= BLOCK && !records.is_empty()
+    );
     let (lx, half_x, neg_half_x) =
         (_mm512_set1_pd(domain.lx), _mm512_set1_pd(0.5 * domain.lx), _mm512_set1_pd(-0.5 * domain.lx));
     let (ly, half_y, neg_half_y) =
@@ -932,7 +945,9 @@ unsafe fn within_cutoff_avx512(
         unsafe {
             let (sa, sb) = (slots_of(a), slots_of(b));
             let record = |s: &[u32; 8], l: usize| _mm256_load_pd(base.add(4 * s[l] as usize));
-            let both = |s: &[u32; 8], l: usize| _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(record(s, l)), record(s, l + 4));
+            let both = |s: &[u32; 8], l: usize| {
+                _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(record(s, l)), record(s, l + 4))
+            };
             // Row l: record a minus record b of lanes l and l + 4, (x, y, v~x, v~y) each.
             let row = |l: usize| _mm512_sub_pd(both(&sa, l), both(&sb, l));
             let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
