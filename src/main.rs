@@ -184,12 +184,12 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
             }
             let last = summary.observables.last().expect("observables");
             println!(
-                "wrote {} ({} outputs, {:.1} s wall, pair list rebuilt every {:.1} steps, pair pass in {}); final t = {:.1}, T = {:.4}, biofilm particles = {}, biomass = {:.2}",
+                "wrote {} ({} outputs, {:.1} s wall, pair list rebuilt every {:.1} steps, pair pass in {:?}); final t = {:.1}, T = {:.4}, biofilm particles = {}, biomass = {:.2}",
                 out.display(),
                 summary.output_steps.len(),
                 summary.wall_seconds,
                 summary.steps_and_rebuilds.0 as f64 / summary.steps_and_rebuilds.1.max(1) as f64,
-                format!("{:?}", summary.pass_instructions),
+                summary.pass_instructions,
                 last.time,
                 last.temperature,
                 last.biofilm_count,
