@@ -407,14 +407,14 @@ fn gather_pairs<L: SlotLoops>(batch: &mut Batch, p: SlotReads, s: &PassSettings,
     let Batch {
         a, b, dx, dy, lo, hi, dvx, dvy, pair_kinds, force, exchange, strength, bond, across_x, c_a, c_b, ..
     } = batch;
-    let (a, b, batch_across_x) = (&a[..m], &b[..m], &across_x[..]);
+    let (a, b, across_x) = (&a[..m], &b[..m], &across_x[..m]);
     let (lo, hi, dvx, dvy) = (&mut lo[..padded], &mut hi[..padded], &mut dvx[..padded], &mut dvy[..padded]);
     let (force, exchange, strength) = (&mut force[..padded], &mut exchange[..padded], &mut strength[..padded]);
     let (bond, c_a, c_b) = (&mut bond[..padded], &mut c_a[..padded], &mut c_b[..padded]);
     let pair_kinds = &mut pair_kinds[..padded];
     let fields = PairFields { lo, hi, pair_kinds, force, strength, exchange, c_a, c_b };
     let rule = s.exchange.is_some().then_some((&t.exchange, s.exchange_across_x));
-    L::pair_fields(((a, b), &batch_across_x[..m]), p, (t, rule), fields);
+    L::pair_fields(((a, b), across_x), p, (t, rule), fields);
     if t.bonds {
         for k in 0..m {
             bond[k] = t.bond[pair_kinds[k] as usize];
@@ -684,17 +684,15 @@ struct Traits {
     id_and_kind: u64,
 }
 
-/// Writes the [`Record`]s and [`Traits`] of the slots of `window` that `recorded` (the slots
-/// already written in this pass) lacks, then widens `recorded` to the hull of both. The windows
-/// of a worker's blocks overlap and move one way through the slots, so each slot is written about
-/// once.
+/// Writes the [`Record`]s and [`Traits`] of the slots that widening the worker's window from
+/// `before` to `widened` (its hull with a block's window) added, so that each slot of the
+/// window is written once per pass (the windows of a worker's blocks overlap and move one way
+/// through the slots, so the hull holds few slots that no block touches).
 fn record_window(
     (records, traits): (&mut [Record], &mut [Traits]),
-    recorded: &mut Range<usize>,
-    window: Range<usize>,
+    (before, widened): (Range<usize>, Range<usize>),
     p: SlotReads,
 ) {
-    let (before, widened) = (recorded.clone(), hull(recorded, &window));
     let fresh = if before.is_empty() {
         [widened.clone(), 0..0]
     } else {
@@ -712,7 +710,6 @@ fn record_window(
             }
         }
     }
-    *recorded = widened;
 }
 
 /// The slot loops one pair at a time (the compiler vectorises what it can): those of the
@@ -1103,19 +1100,17 @@ fn run_worker<L: SlotLoops>(worker: &mut Worker, job: Job) -> usize {
     }
     let (id, kind) = (&p.id[..p.len()], &p.kind[..p.len()]);
     let arrays = SlotReads { id, kind, x: p.x, y: p.y, vel, c_s: p.c_s, records: &[], traits: &[] };
-    // The slots whose records this pass has written.
-    let mut recorded = 0..0;
     let table = LaneTable::new(s);
     let mark_across_x = substrate && !s.exchange_across_x;
     let mut claims = share.claims();
     for blocks in claims.by_ref() {
         for b in blocks {
             let (segment, b) = share.duo.block(b);
-            let window = segment.block_window(b);
-            sums.widen(window.clone(), substrate);
+            // The records of the slots the window gains (the window starts empty each pass).
+            let before = sums.window.clone();
+            sums.widen(segment.block_window(b), substrate);
             if L::READS_RECORDS {
-                let reads = SlotReads { records: &[], traits: &[], ..arrays };
-                record_window((records, traits), &mut recorded, window, reads);
+                record_window((records, traits), (before, sums.window.clone()), arrays);
             }
             let reads = SlotReads { records, traits, ..arrays };
             batch.len = L::within_cutoff(batch, segment.entries(segment.block(b)), reads, domain, mark_across_x);
