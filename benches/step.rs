@@ -11,8 +11,8 @@
 //!   `invalidate`; the cell list of width r_c + skin and the pair search). A run rebuilds every
 //!   few steps (the run summary prints how often), so this is not paid every step;
 //! - `pair_forces`: `interactions::pair_pass` without substrate (`poiseuille` state; the
-//!   reduction of the per-thread sums included, no body force), in the instruction set that
-//!   the simulation chose by timing its first passes (printed with the system's size);
+//!   reduction of the per-thread sums included, no body force), in the widest instruction set
+//!   the CPU offers (printed with the system's size);
 //! - `pair_forces_exchange`: `pair_pass` with `ExchangeParams::new(3.3, 0.0)` (`fig2` state,
 //!   substrate on); the substrate exchange costs the difference;
 //! - `integrate`: `integrate::predict` followed by `integrate::correct` on all particles as
