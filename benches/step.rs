@@ -149,7 +149,7 @@ fn phases(c: &mut Criterion) {
                 pool.install(|| {
                     b.iter(|| {
                         let vel = (&mut vx[..], &mut vy[..]);
-                        pair_pass(&list, &sim.domain, &mut p, vel, &s, &mut rate, &mut work, |_, _| {}, |(), ()| ())
+                        pair_pass(&list, &sim.domain, &mut p, vel, &s, &mut rate, &mut work, |_, _, _| {}, |(), ()| ())
                     })
                 })
             });

@@ -1178,8 +1178,9 @@ fn run_worker_dispatch(worker: &mut Worker, job: Job) -> usize {
 /// when substrate is exchanged, the exchange rate into `rate` [1 / time]. One worker per segment
 /// of the list, in parallel; workers 2m and 2m + 1 share out the blocks of their two segments as
 /// they go ([`Duo`]). Then, per chunk of particles in parallel and piece by piece, the
-/// sums and `finish` on the piece and its predicted velocities (the integrator's second half in a
-/// time step, possibly the first half of the next; nothing otherwise), whose results are combined
+/// sums and `finish` on the piece, its predicted velocities and its exchange rates (the
+/// integrator's second half in a time step, with substrate the step's reactions, possibly the
+/// first half of the next step; nothing otherwise), whose results are combined
 /// with `combine` in slot order from `R::default()`: exact combinations give results independent
 /// of the thread count.
 ///
@@ -1200,7 +1201,7 @@ pub fn pair_pass<R: Send + Default>(
     settings: &PassSettings,
     rate: &mut [f64],
     work: &mut Workspace,
-    finish: impl Fn(&mut Chunk, (&mut [f64], &mut [f64])) -> R + Sync,
+    finish: impl Fn(&mut Chunk, (&mut [f64], &mut [f64]), &[f64]) -> R + Sync,
     combine: impl Fn(R, R) -> R + Sync,
 ) -> R {
     let n = p.len();
@@ -1319,7 +1320,7 @@ pub fn pair_pass<R: Send + Default>(
                         *r = *t as f64 / FIXED_SCALE;
                     }
                 }
-                result = combine(result, finish(&mut c, (vx, vy)));
+                result = combine(result, finish(&mut c, (vx, vy), rate));
             }
             result
         };

@@ -24,6 +24,7 @@ pub mod output;
 pub mod paper;
 pub mod presets;
 pub mod provenance;
+pub mod reaction;
 pub mod render;
 pub mod rng;
 pub mod run;

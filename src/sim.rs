@@ -11,19 +11,21 @@ use crate::forces::{Mobility, PairTable};
 use crate::integrate;
 use crate::interactions::{PassSettings, Workspace, brute_force_forces, pair_pass};
 use crate::neighbours::{Drift, PairList, listed_pairs_within_cutoff};
+use crate::reaction::{Reacted, Reaction};
 use crate::rng::{Stream, setup_rng};
 use crate::simd::Instructions;
 use crate::state::{
     Chunk, PIECE, ParticleKind, Particles, PermuteScratch, apply_permutation, chunk_len, claim_for_writing,
 };
-use crate::substrate::{ExchangeParams, monod_uptake};
+use crate::substrate::ExchangeParams;
 use crate::team;
 use crate::walls::{Inlet, Walls, apply_boundaries};
 use rand::RngExt;
 use rand_distr::{Distribution, Normal};
 
 /// Running totals of the substrate and biomass budgets (dimensionless amounts: sums of c_s or c_b
-/// over particles).
+/// over particles). Each step's terms are summed exactly (fine fixed point, see `fixed.rs`)
+/// before they are added, so the totals do not depend on the thread count or storage order.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Budget {
     /// Substrate brought in by fluid re-entering through the inlet.
@@ -272,7 +274,7 @@ impl Simulation {
         &mut self,
         drift: Drift,
         store_forces: bool,
-        finish: impl Fn(&mut Chunk, (&mut [f64], &mut [f64]), &Mover) -> R + Sync,
+        finish: impl Fn(&mut Chunk, (&mut [f64], &mut [f64]), &[f64], &Mover) -> R + Sync,
         combine: impl Fn(R, R) -> R + Sync,
     ) -> R {
         // The positions have changed since the cell list was built.
@@ -308,13 +310,14 @@ impl Simulation {
         let mover = Mover::new(&self.pairs, &self.domain, walls, inlet, self.mobility, &self.config.dpd);
         let vel = (&mut self.pred_vx[..], &mut self.pred_vy[..]);
         let (p, rate, work) = (&mut self.particles, &mut self.rate, &mut self.work);
-        let finish = |c: &mut Chunk, predicted: (&mut [f64], &mut [f64])| finish(c, predicted, &mover);
+        let finish =
+            |c: &mut Chunk, predicted: (&mut [f64], &mut [f64]), rate: &[f64]| finish(c, predicted, rate, &mover);
         pair_pass(&self.pairs, &self.domain, p, vel, &settings, rate, work, finish, combine)
     }
 
     /// [`Self::compute_forces`] with nothing after the sums.
     fn forces_only(&mut self, drift: Drift) {
-        self.compute_forces(drift, true, |_, _, _| {}, |(), ()| ());
+        self.compute_forces(drift, true, |_, _, _, _| {}, |(), ()| ());
     }
 
     /// Largest difference [energy / r_c] between the pair forces of the pair-list pass (with the
@@ -327,7 +330,7 @@ impl Simulation {
         let mut rate = vec![0.0; p.len()];
         let (mut vx, mut vy) = (self.pred_vx.clone(), self.pred_vy.clone());
         let (vel, work) = ((&mut vx[..], &mut vy[..]), &mut Workspace::default());
-        pair_pass(&self.pairs, &self.domain, &mut p, vel, &settings, &mut rate, work, |_, _| {}, |(), ()| ());
+        pair_pass(&self.pairs, &self.domain, &mut p, vel, &settings, &mut rate, work, |_, _, _| {}, |(), ()| ());
         let (bx, by) = brute_force_forces(&self.domain, &p, (&vx, &vy), &settings);
         let max_diff = (0..p.len()).map(|k| (p.fx[k] - bx[k]).abs().max((p.fy[k] - by[k]).abs())).fold(0.0, f64::max);
         let listed = listed_pairs_within_cutoff(&self.pairs, &p.x, &p.y, &p.id, &self.domain);
@@ -425,23 +428,30 @@ impl Simulation {
     }
 
     /// `steps` time steps, or fewer when one fails its health test ([`Self::step_health`]).
-    /// Where nothing happens between two steps of the call (no substrate exchange, inoculation
-    /// or re-sort), steps 1-2 of the next step run in the phase that ends this one, on each piece
+    /// Where nothing happens between two steps of the call (no spreading, inoculation or
+    /// re-sort), steps 1-2 of the next step run in the phase that ends this one, on each piece
     /// of particles while it is in cache: the same operations on the same values, so the results
     /// are bit-identical to single steps.
     pub fn advance_by(&mut self, steps: u64) {
         let mut moved = None;
+        // The largest biomass of a biofilm particle, while known (see `nothing_after_step`).
+        let mut max_biomass = self.exchange.is_some().then(|| self.max_biomass());
         for left in (0..steps).rev() {
             // 1-2. Positions and predicted velocities, boundaries, displacements (unless the last
             // step did them).
             let Moved { inflow, drift } = moved.take().unwrap_or_else(|| self.move_particles());
             self.budget.substrate_inflow += from_fine(inflow);
             self.step += 1;
-            // 3-4. Forces, velocities and the health test (and maybe 1-2 of the next step).
-            moved = self.finish_step(drift, left > 0 && self.nothing_after_step());
-            // 5. Substrate exchange, Monod uptake, growth and spreading.
+            // 3-5. Forces, velocities, the health test and the reactions (and maybe 1-2 of the
+            // next step).
+            let fuse = left > 0 && self.nothing_after_step(max_biomass);
+            let reacted;
+            (moved, reacted) = self.finish_step(drift, fuse);
+            // 5. Spreading, when some biofilm particle has biomass to give.
             if self.exchange.is_some() {
-                self.transport_and_react(self.config.dpd.dt);
+                let spread = self.settle(reacted);
+                assert!(!(fuse && spread), "a step whose next step began in its last phase spread biomass");
+                max_biomass = (!spread).then_some(reacted.max_biomass);
             }
             // 6. Inoculation at the end of equilibration.
             if self.inoculation_due() {
@@ -455,6 +465,7 @@ impl Simulation {
                     !self.mobility.biofilm_moves,
                 );
                 self.inoculated = true;
+                max_biomass = None;
             }
             // 7. Occasional re-sort of storage by cell, for memory locality only.
             if self.step.is_multiple_of(self.config.run.resort_interval) {
@@ -493,32 +504,48 @@ impl Simulation {
         )
     }
 
-    /// Steps 3-4 of a time step: pair list (rebuilt when stale), pair forces and substrate
-    /// exchange rates at the new positions, then, in the phase that sums the forces and per
-    /// piece, the velocities and the health test (the first failure is kept), and with `fuse`
-    /// steps 1-2 of the next step, whose result it returns.
-    fn finish_step(&mut self, drift: Drift, fuse: bool) -> Option<Moved> {
+    /// Steps 3-5 of a time step but spreading: pair list (rebuilt when stale), pair forces and
+    /// substrate exchange rates at the new positions, then, in the phase that sums the forces
+    /// and per piece, the velocities, the health test (the first failure is kept), with
+    /// substrate the reactions ([`Reaction::react`]), and with `fuse` steps 1-2 of the next step.
+    /// Returns what the next step's 1-2 gave (with `fuse`) and what the reactions did.
+    fn finish_step(&mut self, drift: Drift, fuse: bool) -> (Option<Moved>, Reacted) {
         let (limits, step) = (self.health_limits(), self.step);
+        let reaction = self.exchange.is_some().then(|| Reaction::new(&self.config.biofilm, self.config.dpd.dt));
         // A fused step's forces are used up by correct and predict on the piece: the next
         // step computes them anew before anything reads them.
-        let (failure, moved) = self.compute_forces(
+        let (failure, moved, reacted) = self.compute_forces(
             drift,
             !fuse,
-            |c, predicted, mover| {
+            |c, predicted, rate, mover| {
                 integrate::correct(c, mover.mobility, mover.dt);
+                // The health test sees c_s and c_b as the step found them.
                 let failure = step_failure(c, &limits, step);
-                (failure, if fuse { mover.move_piece(c, predicted) } else { Moved::default() })
+                let reacted = reaction.map_or_else(Reacted::default, |r| r.react(c.kind, rate, c.c_s, c.c_b));
+                (failure, if fuse { mover.move_piece(c, predicted) } else { Moved::default() }, reacted)
             },
-            |a, b| (a.0.or(b.0), a.1.and(b.1)),
+            |a, b| (a.0.or(b.0), a.1.and(b.1), a.2.and(b.2)),
         );
         self.step_failure = failure;
-        fuse.then_some(moved)
+        (fuse.then_some(moved), reacted)
     }
 
     /// Whether nothing happens between the end of this step and the start of the next: no
-    /// substrate exchange, no inoculation and no re-sort due.
-    fn nothing_after_step(&self) -> bool {
-        self.exchange.is_none() && !self.inoculation_due() && !self.step.is_multiple_of(self.config.run.resort_interval)
+    /// inoculation and no re-sort due and, with substrate, no spreading: before inoculation
+    /// there is none, and after it none while no biofilm particle can pass c_b = 1 in this step
+    /// from `max_biomass`, the largest biomass before it ([`Reaction::cannot_give`]; `None`:
+    /// not known).
+    fn nothing_after_step(&self, max_biomass: Option<f64>) -> bool {
+        let reaction = Reaction::new(&self.config.biofilm, self.config.dpd.dt);
+        let no_spreading =
+            self.exchange.is_none() || !self.inoculated || max_biomass.is_some_and(|m| reaction.cannot_give(m));
+        no_spreading && !self.inoculation_due() && !self.step.is_multiple_of(self.config.run.resort_interval)
+    }
+
+    /// The largest c_b of a biofilm particle (0 without biofilm).
+    fn max_biomass(&self) -> f64 {
+        let p = &self.particles;
+        p.kind.iter().zip(&p.c_b).filter(|(k, _)| **k == ParticleKind::Biofilm).fold(0.0, |m, (_, &c)| m.max(c))
     }
 
     /// Whether the biofilm is inoculated at the end of this step: the end of equilibration.
@@ -535,49 +562,36 @@ impl Simulation {
     }
 
     /// Substrate update (Eq. 19: the exchange rates of the last pair pass, then the Monod sink)
-    /// and biomass update with spreading (Eq. 20) over one step of `dt` [time]: the biology phase
-    /// of a step, public for the benchmarks.
+    /// and biomass update with spreading (Eq. 20) over one step of `dt` [time], on all particles
+    /// at once: step 5 on its own (a step does it inside its last phase), public for the
+    /// benchmarks.
     pub fn transport_and_react(&mut self, dt: f64) {
-        let b = &self.config.biofilm;
-        let (k2, k3, k4) = (b.k2, b.k3, b.k4);
         let p = &mut self.particles;
-        let mut grown = 0.0;
-        for k in 0..p.len() {
-            if p.kind[k] == ParticleKind::Wall {
-                continue;
-            }
-            let mut c = p.c_s[k] + dt * self.rate[k];
-            if c < 0.0 {
-                self.budget.substrate_clamped -= c;
-                c = 0.0;
-            }
-            if p.kind[k] == ParticleKind::Biofilm {
-                let (c_new, consumed) = monod_uptake(c, p.c_b[k], k2, k4, dt);
-                self.budget.substrate_consumed += consumed;
-                c = c_new;
-                if b.grow_biomass {
-                    let c_b_new = biomass::grow(p.c_b[k], c, k2, k3, dt);
-                    grown += c_b_new - p.c_b[k];
-                    p.c_b[k] = c_b_new;
-                }
-            }
-            p.c_s[k] = c;
+        let reacted = Reaction::new(&self.config.biofilm, dt).react(&p.kind, &self.rate, &mut p.c_s, &mut p.c_b);
+        self.settle(reacted);
+    }
+
+    /// Adds what the reactions of a step did to the budgets, and spreads (Sec. II.B) when the
+    /// biofilm is inoculated and some particle has biomass to give; returns whether it spread.
+    fn settle(&mut self, reacted: Reacted) -> bool {
+        let b = &mut self.budget;
+        b.substrate_consumed += from_fine(reacted.consumed);
+        b.substrate_clamped += from_fine(reacted.clamped);
+        b.biomass_grown += from_fine(reacted.grown);
+        if !(self.inoculated && reacted.gives()) {
+            return false;
         }
-        self.budget.biomass_grown += grown;
-        // Spreading needs the cell list of the current positions, built only on steps where
-        // some biofilm particle has biomass to give.
-        if self.inoculated {
-            biomass::givers(p, &mut self.spread_scratch);
-            if !self.spread_scratch.is_empty() {
-                if !self.cells_current {
-                    self.cells.build(&p.x, &p.y);
-                    self.cells_current = true;
-                }
-                let fixed = !self.mobility.biofilm_moves;
-                let s = biomass::spread(p, &self.cells, &self.domain, &self.spread_scratch, fixed);
-                self.budget.biomass_discarded += s.discarded;
-            }
+        // Spreading needs the cell list of the current positions.
+        let p = &mut self.particles;
+        biomass::givers(p, &mut self.spread_scratch);
+        if !self.cells_current {
+            self.cells.build(&p.x, &p.y);
+            self.cells_current = true;
         }
+        let fixed = !self.mobility.biofilm_moves;
+        let s = biomass::spread(p, &self.cells, &self.domain, &self.spread_scratch, fixed);
+        self.budget.biomass_discarded += s.discarded;
+        true
     }
 
     /// Turns every fluid particle for which `inside(x, y)` holds into a biofilm particle with
@@ -963,6 +977,31 @@ mod tests {
         }
     }
 
+    /// With a growing biofilm, steps taken together on a team of two give the state and budgets
+    /// of single steps on one thread bit for bit: steps that react inside their last phase and
+    /// begin the next there (while no particle can pass c_b = 1), then steps that spread. The
+    /// colony is inoculated at the first step with biomass 0.9, which passes 1 after about a
+    /// dozen steps.
+    #[test]
+    fn growing_steps_taken_together_are_single_steps() {
+        let mut config = long_channel("fig2");
+        (config.run.equilibration, config.biofilm.initial_biomass) = (0.0, 0.9);
+        let reaction = Reaction::new(&config.biofilm, config.dpd.dt);
+        assert!(reaction.cannot_give(0.9) && !reaction.cannot_give(1.0));
+        let mut single = Simulation::new(&config).expect("simulation");
+        let mut together = single.clone();
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
+        one.install(|| (0..40).for_each(|_| single.advance()));
+        crate::team::with_team(2, || {
+            together.advance_by(25);
+            together.advance_by(15);
+        });
+        let biofilm = single.particles.kind.iter().filter(|&&k| k == ParticleKind::Biofilm).count();
+        assert!(biofilm > config.biofilm.inoculum, "the colony spread ({biofilm} particles)");
+        assert_eq!((together.step, &together.particles), (single.step, &single.particles));
+        assert_eq!(together.budget, single.budget);
+    }
+
     /// The pass's per-thread sums are set back to 0 as they are added up and kept from pass to
     /// pass: after steps on one and on two threads, on rayon and on a team of two (windows that
     /// change at rebuilds and re-sorts, and on the team with the blocks and chunks that the two
@@ -1045,7 +1084,7 @@ mod tests {
                 let (mut p, mut rate) = (sim.particles.clone(), vec![0.0; sim.particles.len()]);
                 let (mut vx, mut vy) = (sim.pred_vx.clone(), sim.pred_vy.clone());
                 let (vel, work) = ((&mut vx[..], &mut vy[..]), &mut Workspace::default());
-                pair_pass(&sim.pairs, &sim.domain, &mut p, vel, &settings, &mut rate, work, |_, _| {}, |(), ()| ());
+                pair_pass(&sim.pairs, &sim.domain, &mut p, vel, &settings, &mut rate, work, |_, _, _| {}, |(), ()| ());
                 let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<u64>>();
                 (bits(&p.fx), bits(&p.fy), bits(&rate))
             };
