@@ -6,11 +6,18 @@ each thread count, and prints the medians: timesteps/s, particle-steps/s and the
 biofilm-dpd / LAMMPS (> 1: biofilm-dpd is faster). Standard library only.
 
   LMP=/path/to/lmp python3 benches/lammps/compare.py [--reps 3] [--steps 2000] [--threads 1,2]
+      [--fig4]
 
 LAMMPS time: the "Loop time of X on P procs for N steps with M atoms" line of the timed run
 (set-up and the warm-up run excluded). biofilm-dpd time: wall clock of two processes that differ
 only in run length, rate = (N_long - N_short) / (t_long - t_short), so start-up (set-up of the
 relaxed box, config, output) cancels. See README.md in this folder.
+
+With --fig4, each repetition also runs the whole fig4 preset on two threads (t = 500 after 50 of
+equilibration, outputs and panels included: the issue's wall-time target) and prints its wall
+time beside what LAMMPS, at the channel speed measured in the same repetition, takes for the
+same number of steps of pure DPD (no substrate, no biofilm, no output): the host's speed and
+the target measured together.
 """
 
 import argparse
@@ -27,6 +34,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 DT = 0.01
+# Steps of the fig4 preset: 50 of equilibration and 500 of growth, dt = 0.01.
+FIG4_STEPS = 55_000
 
 # case -> (LAMMPS deck, biofilm-dpd arguments after `run`, particle count)
 CASES = {
@@ -134,6 +143,20 @@ def run_ours(binary, args, threads, steps, short, seed, workdir):
     return t_long - t_short, n_long - n_short, n_long / t_long
 
 
+def run_fig4(binary, workdir):
+    """Wall seconds of `biofilm-dpd run fig4 --threads 2` (outputs and panels included)."""
+    out = workdir / "fig4"
+    shutil.rmtree(out, ignore_errors=True)
+    cmd = [str(binary), "run", "fig4", "--threads", "2", "--out", str(out)]
+    t0 = time.perf_counter()
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if res.returncode != 0:
+        sys.exit(f"biofilm-dpd failed ({' '.join(cmd)}):\n{res.stderr[-2000:]}")
+    shutil.rmtree(out, ignore_errors=True)
+    return wall
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--reps", type=int, default=3, help="repetitions per case (default 3)")
@@ -147,6 +170,8 @@ def main():
     ap.add_argument("--build", action="store_true",
                     help="run cargo build --release first even if the binary exists")
     ap.add_argument("--seed", type=int, default=4928)
+    ap.add_argument("--fig4", action="store_true",
+                    help="also time the fig4 preset on two threads in each repetition")
     opt = ap.parse_args()
 
     lmp = find_lmp()
@@ -163,6 +188,7 @@ def main():
     print(f"# LAMMPS: {lmp}\n# biofilm-dpd: {ours}\n# {opt.reps} reps, {opt.steps} timed "
           f"steps, dt = {DT}; load average at start {os.getloadavg()[0]:.2f}", flush=True)
     results = {}  # (case, threads, mode) -> {"lmp": [steps/s], "ours": [steps/s]}
+    fig4 = []  # (fig4 wall s, LAMMPS channel steps/s on one thread in the same repetition)
     loads = []
     with tempfile.TemporaryDirectory(prefix="lammps-compare-") as tmp:
         work = Path(tmp)
@@ -188,6 +214,11 @@ def main():
                         print(f"rep {rep + 1} {case:9s} {t} thr {mode:6s} {who:4s} "
                               f"{n / secs:8.1f} steps/s{extra}  (load {loads[-1]:.2f})",
                               file=sys.stderr, flush=True)
+            if opt.fig4:
+                wall = run_fig4(ours, work)
+                lmp_channel = results.get(("channel", 1, "serial"), {"lmp": [None]})["lmp"][-1]
+                fig4.append((wall, lmp_channel))
+                print(f"rep {rep + 1} fig4 2 thr: {wall:.1f} s", file=sys.stderr, flush=True)
 
     print()
     head = ("| case | threads | LAMMPS steps/s | biofilm-dpd steps/s | LAMMPS particle-steps/s "
@@ -204,6 +235,19 @@ def main():
     for (case, t, mode), r in results.items():
         print(f"  {case} {t} {mode}: LAMMPS {min(r['lmp']):.0f}-{max(r['lmp']):.0f}, "
               f"biofilm-dpd {min(r['ours']):.0f}-{max(r['ours']):.0f}")
+    if fig4:
+        walls = [w for w, _ in fig4]
+        print(f"\nfig4 on two threads ({FIG4_STEPS} steps, outputs and panels): median "
+              f"{statistics.median(walls):.1f} s ({min(walls):.1f}-{max(walls):.1f}); target < 30 s")
+        paired = [(w, l) for w, l in fig4 if l]
+        if paired:
+            lammps = [FIG4_STEPS / l for _, l in paired]
+            print(f"LAMMPS pair dpd, one thread, the same {FIG4_STEPS} steps of the channel without "
+                  f"substrate (at its speed in the same repetition): median "
+                  f"{statistics.median(lammps):.0f} s; LAMMPS / fig4: "
+                  f"{statistics.median([a / w for a, (w, _) in zip(lammps, paired)]):.2f}")
+        else:
+            print("(run the channel case on one thread for the LAMMPS time of the same steps)")
     print(f"load average (1 min) during runs: {min(loads):.2f}-{max(loads):.2f}, "
           f"now {os.getloadavg()[0]:.2f}; {os.cpu_count()} CPUs")
 
