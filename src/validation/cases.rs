@@ -199,14 +199,17 @@ fn poiseuille_at(size: &toml::Table, g: f64, label: &str, rule: WallRule) -> Res
     ])
 }
 
-/// Bits of the whole state in id order.
+/// Bits of the whole state in id order, then of the five budgets.
 fn fingerprint(sim: &Simulation) -> Vec<u64> {
     let p = &sim.particles;
-    let mut out = Vec::with_capacity(p.len() * 7);
+    let mut out = Vec::with_capacity(p.len() * 7 + 5);
     for &k in &p.slots_by_id() {
         out.extend([p.x[k], p.y[k], p.vx[k], p.vy[k], p.c_s[k], p.c_b[k]].map(f64::to_bits));
         out.push(p.kind[k] as u64);
     }
+    let b = &sim.budget;
+    let budgets = [b.substrate_inflow, b.substrate_consumed, b.substrate_clamped, b.biomass_discarded, b.biomass_grown];
+    out.extend(budgets.map(f64::to_bits));
     out
 }
 
@@ -223,11 +226,13 @@ fn determinism(size: &toml::Table) -> Result<Vec<Measurement>, String> {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
         pool.install(|| {
             let mut sim = new_sim(c)?;
-            if reverse {
-                let order: Vec<u32> = (0..sim.particles.len() as u32).rev().collect();
-                sim.permute_storage(&order);
-            }
-            for _ in 0..steps {
+            let order: Vec<u32> = (0..sim.particles.len() as u32).rev().collect();
+            for step in 0..steps {
+                // Reversed at the start and again just after inoculation (until the next
+                // re-sort), so that the biofilm's terms of the budgets come in another order.
+                if reverse && (step == 0 || step == steps / 2 + 2) {
+                    sim.permute_storage(&order);
+                }
                 sim.advance();
             }
             Ok(fingerprint(&sim))
