@@ -19,7 +19,8 @@
 //!   one chunk (with the forces held fixed, so velocities drift; the arithmetic is the same
 //!   whatever the values);
 //! - `biology`: `Simulation::transport_and_react` (substrate update, Monod uptake, growth and
-//!   spreading) on the inoculated `fig2` state;
+//!   spreading) on the inoculated `fig2` state, all particles at once on one thread (a step does
+//!   the same per piece in its last parallel phase, `reaction::Reaction::react`);
 //! - `step_poiseuille`: `Simulation::advance_by(10)` on `poiseuille`, ten steps per iteration
 //!   as a run takes them between two field samples (the first half of each next step runs in
 //!   the phase that ends the last; throughput counts particle-steps);
