@@ -115,6 +115,11 @@ impl PairTable {
         PairTable { coefficients, active, bonds }
     }
 
+    /// The same table without bonds (for the reference that checks the pass's bond forces).
+    pub fn without_bonds(&self) -> PairTable {
+        PairTable { bonds: [[None; 3]; 3], ..*self }
+    }
+
     /// The bond law replacing the conservative force for a pair of kinds, if any.
     #[inline]
     pub fn bond(&self, p: ParticleKind, q: ParticleKind) -> Option<&Bond> {

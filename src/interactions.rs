@@ -1418,42 +1418,69 @@ fn total_of<'a>(
     }
 }
 
-/// Pair forces by brute force over all pairs, in plain floating point, with the same kernel and
-/// random numbers as [`pair_pass`]: the reference that the `neighbours` validation case and the
-/// tests compare the cell-list pass against. O(N^2).
-pub fn brute_force_forces(
+/// What the all-pairs reference gives per particle (slot order): the pair forces (DPD plus bonds)
+/// [energy / r_c], the bond forces alone, and the substrate exchange rates [1 / time].
+#[derive(Clone, Debug, PartialEq)]
+pub struct BruteForce {
+    pub fx: Vec<f64>,
+    pub fy: Vec<f64>,
+    pub bond_fx: Vec<f64>,
+    pub bond_fy: Vec<f64>,
+    pub rate: Vec<f64>,
+}
+
+/// Pair forces, bond forces and exchange rates by brute force over all pairs, in plain floating
+/// point, with the same kernels and random numbers as [`pair_pass`] (no body force): the reference
+/// that the `neighbours` validation case and the tests compare the cell-list pass against. O(N^2).
+pub fn brute_force_pair_terms(
     domain: &Domain,
     p: &Particles,
     vel: (&[f64], &[f64]),
     settings: &PassSettings,
-) -> (Vec<f64>, Vec<f64>) {
+) -> BruteForce {
     let n = p.len();
-    let (mut fx, mut fy) = (vec![0.0; n], vec![0.0; n]);
+    let zeros = || vec![0.0; n];
+    let mut out = BruteForce { fx: zeros(), fy: zeros(), bond_fx: zeros(), bond_fy: zeros(), rate: zeros() };
     for i in 0..n {
         for j in 0..n {
-            if i == j || !settings.table.active(p.kind[i], p.kind[j]) {
+            if i == j {
                 continue;
             }
-            let dx = domain.image_x(p.x[i] - p.x[j]);
+            let raw_dx = p.x[i] - p.x[j];
+            let dx = domain.image_x(raw_dx);
             let dy = domain.image_y(p.y[i] - p.y[j]);
             let r = (dx * dx + dy * dy).sqrt();
             if r >= 1.0 {
                 continue;
             }
-            let (ex, ey) = (dx / r, dy / r);
-            let e_dot_v = ex * (vel.0[i] - vel.0[j]) + ey * (vel.1[i] - vel.1[j]);
-            let xi =
-                unit_variance(pair_words(settings.seed, settings.stream, settings.step, p.id[i], p.id[j])[WORD_FORCE]);
-            let mut f =
-                dpd_pair(r, e_dot_v, settings.table.coefficients(p.kind[i], p.kind[j]), xi, settings.inv_sqrt_dt);
-            if let Some(bond) = settings.table.bond(p.kind[i], p.kind[j]) {
-                f.conservative += bond_force(r, bond);
+            let words = pair_words(settings.seed, settings.stream, settings.step, p.id[i], p.id[j]);
+            let (ki, kj) = (p.kind[i], p.kind[j]);
+            if settings.table.active(ki, kj) {
+                let (ex, ey) = (dx / r, dy / r);
+                let e_dot_v = ex * (vel.0[i] - vel.0[j]) + ey * (vel.1[i] - vel.1[j]);
+                let xi = unit_variance(words[WORD_FORCE]);
+                let mut f = dpd_pair(r, e_dot_v, settings.table.coefficients(ki, kj), xi, settings.inv_sqrt_dt);
+                if let Some(bond) = settings.table.bond(ki, kj) {
+                    let b = bond_force(r, bond);
+                    f.conservative += b;
+                    out.bond_fx[i] += b * ex;
+                    out.bond_fy[i] += b * ey;
+                }
+                out.fx[i] += f.total() * ex;
+                out.fy[i] += f.total() * ey;
             }
-            fx[i] += f.total() * ex;
-            fy[i] += f.total() * ey;
+            let across_x = dx != raw_dx;
+            let exchanges = carries_substrate(ki) && carries_substrate(kj) && (settings.exchange_across_x || !across_x);
+            if let (Some(e), true) = (&settings.exchange, exchanges) {
+                // The kernel gives the rate into the particle of the smaller id.
+                let xi = unit_variance(words[WORD_SUBSTRATE]);
+                let (lo, hi) = if p.id[i] < p.id[j] { (i, j) } else { (j, i) };
+                let into_lo = exchange_pair(r, p.c_s[lo], p.c_s[hi], e, xi, settings.inv_sqrt_dt);
+                out.rate[i] += if i == lo { into_lo } else { -into_lo };
+            }
         }
     }
-    (fx, fy)
+    out
 }
 
 #[cfg(test)]

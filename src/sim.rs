@@ -9,7 +9,7 @@ use crate::config::{BoxKind, Config, ConfigError, Dpd, InitialFlow};
 use crate::fixed::from_fine;
 use crate::forces::{Mobility, PairTable};
 use crate::integrate;
-use crate::interactions::{PassSettings, Workspace, brute_force_forces, pair_pass};
+use crate::interactions::{PassSettings, Workspace, brute_force_pair_terms, pair_pass};
 use crate::neighbours::{Drift, PairList, listed_pairs_within_cutoff};
 use crate::reaction::{Reacted, Reaction};
 use crate::rng::{Stream, setup_rng};
@@ -51,6 +51,23 @@ const RESORT_AT_REBUILD: usize = 16_384;
 /// (measured at 10^6 particles, one thread: 146-154 ns per particle-step against 159-161 with a
 /// re-sort at every rebuild; the machine's noise hides any difference between 4 and 8).
 const REBUILDS_PER_RESORT: u64 = 4;
+
+/// The pair pass against the brute-force all-pairs reference ([`Simulation::reference_check`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReferenceCheck {
+    /// Largest difference of a pair force component, bonds included [energy / r_c].
+    pub force_difference: f64,
+    /// Largest difference of a substrate exchange rate [1 / time].
+    pub rate_difference: f64,
+    /// Largest difference of a bond force component (the pass's: its forces less those without
+    /// bonds) [energy / r_c].
+    pub bond_difference: f64,
+    /// Largest bond force component of the reference (0 without bonds) [energy / r_c].
+    pub bond_scale: f64,
+    /// Pairs within r_c (other than wall-wall pairs, which the list leaves out) found by the list
+    /// and not by the all-pairs search, or the other way round.
+    pub missing_pairs: usize,
+}
 
 /// A running simulation.
 #[derive(Clone)]
@@ -320,28 +337,42 @@ impl Simulation {
         self.compute_forces(drift, true, |_, _, _, _| {}, |(), ()| ());
     }
 
-    /// Largest difference [energy / r_c] between the pair forces of the pair-list pass (with the
-    /// simulation's list as it stands, built up to `skin` / 2 of motion ago) and of the
-    /// brute-force all-pairs reference at the current state, and the number of pairs within r_c
-    /// (other than wall-wall pairs, which the list leaves out) found by one and not the other.
-    pub fn reference_check(&self) -> (f64, usize) {
-        let settings = settings_for(&self.table, &self.config, self.noise_stream, self.step, self.exchange);
-        let mut p = self.particles.clone();
-        let mut rate = vec![0.0; p.len()];
-        let (mut vx, mut vy) = (self.pred_vx.clone(), self.pred_vy.clone());
-        let (vel, work) = ((&mut vx[..], &mut vy[..]), &mut Workspace::default());
-        pair_pass(&self.pairs, &self.domain, &mut p, vel, &settings, &mut rate, work, |_, _, _| {}, |(), ()| ());
-        let (bx, by) = brute_force_forces(&self.domain, &p, (&vx, &vy), &settings);
-        let max_diff = (0..p.len()).map(|k| (p.fx[k] - bx[k]).abs().max((p.fy[k] - by[k]).abs())).fold(0.0, f64::max);
+    /// The pair pass (with the simulation's list as it stands, built up to `skin` / 2 of motion
+    /// ago) in the instruction set `instructions` against the brute-force all-pairs reference at
+    /// the current state ([`ReferenceCheck`]).
+    pub fn reference_check(&self, instructions: Instructions) -> ReferenceCheck {
+        let mut settings = settings_for(&self.table, &self.config, self.noise_stream, self.step, self.exchange);
+        settings.instructions = instructions;
+        let pass = |settings: &PassSettings| {
+            let mut p = self.particles.clone();
+            let mut rate = vec![0.0; p.len()];
+            let (mut vx, mut vy) = (self.pred_vx.clone(), self.pred_vy.clone());
+            let (vel, work) = ((&mut vx[..], &mut vy[..]), &mut Workspace::default());
+            pair_pass(&self.pairs, &self.domain, &mut p, vel, settings, &mut rate, work, |_, _, _| {}, |(), ()| ());
+            (p.fx, p.fy, rate)
+        };
+        let (fx, fy, rate) = pass(&settings);
+        let p = &self.particles;
+        let brute = brute_force_pair_terms(&self.domain, p, (&self.pred_vx, &self.pred_vy), &settings);
+        let largest = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let force_difference = largest(&fx, &brute.fx).max(largest(&fy, &brute.fy));
+        let rate_difference = largest(&rate, &brute.rate);
+        let bond_scale = brute.bond_fx.iter().chain(&brute.bond_fy).fold(0.0, |m: f64, f| m.max(f.abs()));
+        // The pass's bond forces: its forces less those of the same pass without bonds.
+        let without = self.table.without_bonds();
+        let (free_x, free_y, _) = pass(&PassSettings { table: &without, ..settings });
+        let bonds = |f: &[f64], free: &[f64]| f.iter().zip(free).map(|(f, g)| f - g).collect::<Vec<_>>();
+        let bond_difference =
+            largest(&bonds(&fx, &free_x), &brute.bond_fx).max(largest(&bonds(&fy, &free_y), &brute.bond_fy));
         let listed = listed_pairs_within_cutoff(&self.pairs, &p.x, &p.y, &p.id, &self.domain);
         // The list leaves out wall-wall pairs (no force, no substrate).
         let slot = p.slots_by_id();
         let wall = |id: u32| p.kind[slot[id as usize]] == ParticleKind::Wall;
-        let mut brute = brute_force_pairs(&p.x, &p.y, &p.id, &self.domain);
-        brute.retain(|&(a, b)| !(wall(a) && wall(b)));
-        let missing = listed.iter().filter(|q| brute.binary_search(q).is_err()).count()
-            + brute.iter().filter(|q| listed.binary_search(q).is_err()).count();
-        (max_diff, missing)
+        let mut brute_pairs = brute_force_pairs(&p.x, &p.y, &p.id, &self.domain);
+        brute_pairs.retain(|&(a, b)| !(wall(a) && wall(b)));
+        let missing_pairs = listed.iter().filter(|q| brute_pairs.binary_search(q).is_err()).count()
+            + brute_pairs.iter().filter(|q| listed.binary_search(q).is_err()).count();
+        ReferenceCheck { force_difference, rate_difference, bond_difference, bond_scale, missing_pairs }
     }
 
     /// Checks the state after a step: every position, velocity, c_s and c_b finite; no speed

@@ -49,7 +49,11 @@ fn guarded(config: &Config, prepare: impl Fn(&mut Simulation) + Sync) -> String 
                 prepare(&mut sim);
                 sim.advance_by(STEPS);
             };
-            if team { biofilm_dpd::team::with_team(threads, body) } else { body() }
+            if team {
+                biofilm_dpd::team::with_team(threads, body)
+            } else {
+                body()
+            }
             sim
         });
         assert_eq!(sim.step_health(), Ok(()));
