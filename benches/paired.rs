@@ -27,8 +27,8 @@ mod common;
 use std::sync::Barrier;
 use std::time::Instant;
 
+use biofilm_dpd::engine::team::with_team;
 use biofilm_dpd::sim::Simulation;
-use biofilm_dpd::team::with_team;
 use clap::Parser;
 use common::{CHANNELS, config, pool};
 use statrs::distribution::{Binomial, DiscreteCDF};

@@ -44,16 +44,16 @@ use std::hint::black_box;
 use std::sync::{Mutex, OnceLock};
 use std::time::Duration;
 
-use biofilm_dpd::forces::{Mobility, PairTable};
-use biofilm_dpd::integrate::{correct, predict};
-use biofilm_dpd::interactions::{PassSettings, Workspace, pair_pass};
-use biofilm_dpd::neighbours::PairList;
-use biofilm_dpd::rng::Stream;
+use biofilm_dpd::engine::integrate::{correct, predict};
+use biofilm_dpd::engine::neighbours::PairList;
+use biofilm_dpd::engine::pass::{PassSettings, Workspace, pair_pass};
+use biofilm_dpd::engine::rng::Stream;
+use biofilm_dpd::engine::simd::Instructions;
+use biofilm_dpd::engine::state::ParticleKind;
+use biofilm_dpd::engine::team::with_team;
+use biofilm_dpd::model::dpd::{Mobility, PairTable};
+use biofilm_dpd::model::exchange::ExchangeParams;
 use biofilm_dpd::sim::Simulation;
-use biofilm_dpd::simd::Instructions;
-use biofilm_dpd::state::ParticleKind;
-use biofilm_dpd::substrate::ExchangeParams;
-use biofilm_dpd::team::with_team;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rayon::ThreadPool;
 

@@ -1,38 +1,20 @@
 //! biofilm-dpd: deterministic 2D dissipative particle dynamics of biofilm growth in channel flow,
 //! after Xu, Meakin, Tartakovsky & Scheibe, Phys. Rev. E 83, 066702 (2011).
 //!
-//! Units: reduced DPD units, r_c = m = k_B T = 1. See ARCHITECTURE.md for the modules and the
-//! order of operations in one time step.
+//! Units: reduced DPD units, r_c = m = k_B T = 1. The layers, each using only those below it:
+//! `app` (commands) -> `sim` (set-up and the step) -> `model` (pair physics and boundaries) and
+//! `biology` (kinetics, reactions, spreading) -> `engine` (particles, cells, pair list, the pair
+//! pass, threads, SIMD). `analysis`, `io` and `render` read the state through `sim`; `config`
+//! and `continuum` stand beside them. See ARCHITECTURE.md.
 
-pub mod biomass;
-pub mod bonds;
-pub mod cells;
-pub mod checkpoint;
+pub mod analysis;
+pub mod app;
+pub mod biology;
 pub mod config;
 pub mod continuum;
-pub mod fields;
-pub mod fixed;
-pub mod forces;
-pub mod formats;
-pub mod fragments;
-pub mod integrate;
-pub mod interactions;
-pub mod morphology;
-pub mod neighbours;
-pub mod observables;
-pub mod output;
-pub mod paper;
-pub mod presets;
-pub mod provenance;
-pub mod reaction;
+pub mod engine;
+pub mod io;
+pub mod model;
 pub mod render;
-pub mod rng;
-pub mod run;
 pub mod sim;
-pub mod simd;
-pub mod state;
-pub mod substrate;
-pub mod sweep;
-pub mod team;
 pub mod validation;
-pub mod walls;

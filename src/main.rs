@@ -1,8 +1,8 @@
 //! The `biofilm-dpd` command line.
 
+use biofilm_dpd::app::run::{Progress, panel_steps, render_run, resume, run};
 use biofilm_dpd::config::Config;
-use biofilm_dpd::presets::{PRESETS, preset};
-use biofilm_dpd::run::{Progress, panel_steps, render_run, resume, run};
+use biofilm_dpd::config::presets::{PRESETS, preset};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -216,7 +216,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
             if seeds == 0 {
                 return Err("invalid --seeds 0: allowed: >= 1".into());
             }
-            let summary = biofilm_dpd::paper::reproduce(&out, seeds)?;
+            let summary = biofilm_dpd::app::paper::reproduce(&out, seeds)?;
             print!("{}", std::fs::read_to_string(&summary).map_err(|e| e.to_string())?);
             println!("wrote {}", summary.display());
             Ok(ExitCode::SUCCESS)
@@ -227,8 +227,8 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
                 return Err("invalid --seeds 0: allowed: >= 1".into());
             }
             let base = load(&config)?.with_overrides(&set).map_err(|e| e.to_string())?;
-            let axes = grid.iter().map(|g| biofilm_dpd::sweep::parse_axis(g)).collect::<Result<Vec<_>, _>>()?;
-            let csv = biofilm_dpd::sweep::sweep(&base, &axes, seeds, &out)?;
+            let axes = grid.iter().map(|g| biofilm_dpd::app::sweep::parse_axis(g)).collect::<Result<Vec<_>, _>>()?;
+            let csv = biofilm_dpd::app::sweep::sweep(&base, &axes, seeds, &out)?;
             println!("wrote {} and {}", csv.display(), out.join("phase.png").display());
             Ok(ExitCode::SUCCESS)
         }
@@ -266,7 +266,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
             let report = biofilm_dpd::validation::run_cases(&cases, quick).map_err(|e| e.to_string())?;
             print!("{}", report.table());
             if let Some(path) = json {
-                biofilm_dpd::output::write_atomic(&path, report.json().as_bytes()).map_err(|e| e.to_string())?;
+                biofilm_dpd::io::output::write_atomic(&path, report.json().as_bytes()).map_err(|e| e.to_string())?;
             }
             Ok(if report.failed() == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }

@@ -2,13 +2,13 @@
 //! `formats::write_outputs` and `provenance::write_manifest`, read back with an XML parser
 //! (roxmltree), a plain XYZ reader and serde_json, and compared exactly with the state in memory.
 
+use biofilm_dpd::analysis::fields::FieldAccumulator;
 use biofilm_dpd::config::Config;
-use biofilm_dpd::fields::FieldAccumulator;
-use biofilm_dpd::formats::{self, kind_from_code, kind_from_name, write_outputs};
-use biofilm_dpd::presets::preset;
-use biofilm_dpd::provenance::{Manifest, config_hash, write_manifest};
+use biofilm_dpd::config::presets::preset;
+use biofilm_dpd::engine::state::{ParticleKind, Particles};
+use biofilm_dpd::io::formats::{self, kind_from_code, kind_from_name, write_outputs};
+use biofilm_dpd::io::provenance::{Manifest, config_hash, write_manifest};
 use biofilm_dpd::sim::Simulation;
-use biofilm_dpd::state::{ParticleKind, Particles};
 use std::path::{Path, PathBuf};
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -34,7 +34,7 @@ fn small_config() -> Config {
 }
 
 /// One value of an averaged bin.
-type BinValue = fn(&biofilm_dpd::fields::Bin) -> f64;
+type BinValue = fn(&biofilm_dpd::analysis::fields::Bin) -> f64;
 
 /// The particles in id order, as (id, kind, x, y, vx, vy, c_s, c_b).
 type Row = (u32, ParticleKind, f64, f64, f64, f64, f64, f64);

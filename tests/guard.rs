@@ -5,10 +5,10 @@
 //! reviewed snapshot diff.
 
 use biofilm_dpd::config::Config;
-use biofilm_dpd::presets::preset;
-use biofilm_dpd::provenance::fnv1a64;
+use biofilm_dpd::config::presets::preset;
+use biofilm_dpd::engine::state::ParticleKind;
+use biofilm_dpd::io::provenance::fnv1a64;
 use biofilm_dpd::sim::Simulation;
-use biofilm_dpd::state::ParticleKind;
 
 /// Steps each system takes (after inoculation, for the growth runs).
 const STEPS: u64 = 200;
@@ -50,7 +50,7 @@ fn guarded(config: &Config, prepare: impl Fn(&mut Simulation) + Sync) -> String 
                 sim.advance_by(STEPS);
             };
             if team {
-                biofilm_dpd::team::with_team(threads, body)
+                biofilm_dpd::engine::team::with_team(threads, body)
             } else {
                 body()
             }

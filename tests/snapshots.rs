@@ -1,13 +1,13 @@
 //! insta snapshots of figure data from short seeded runs, rounded so they read as tables a person
 //! can review. A change in the physics or the random streams shows up as a reviewed diff.
 
-use biofilm_dpd::fields::FieldAccumulator;
-use biofilm_dpd::observables::Observables;
-use biofilm_dpd::presets::preset;
+use biofilm_dpd::analysis::fields::FieldAccumulator;
+use biofilm_dpd::analysis::observables::Observables;
+use biofilm_dpd::config::presets::preset;
 use biofilm_dpd::sim::Simulation;
 
 /// A coarse field table: one row per bin, rounded.
-fn coarse_table(acc: &FieldAccumulator, columns: fn(&biofilm_dpd::fields::Bin) -> Vec<f64>) -> String {
+fn coarse_table(acc: &FieldAccumulator, columns: fn(&biofilm_dpd::analysis::fields::Bin) -> Vec<f64>) -> String {
     let mut out = String::new();
     for b in acc.mean() {
         let cols: Vec<String> = columns(&b).iter().map(|v| format!("{v:7.3}")).collect();
@@ -60,7 +60,7 @@ fn fig2_growth_data() {
 
 /// Morphology rows and a coarse c_s field of a short seeded run of a figure preset, reduced.
 fn figure_data(name: &str) -> String {
-    use biofilm_dpd::morphology::{HEADER, Morphology};
+    use biofilm_dpd::analysis::morphology::{HEADER, Morphology};
     let mut c = preset(name).unwrap();
     c.geometry.length = 12.0;
     c.geometry.width = 6.0;

@@ -2,7 +2,7 @@
 //! 10% of the paper's time (2 seeds). Claim (a) is printed for reference: it is not reproduced even
 //! at full size (see paper/REPRODUCTION.md), so it is not asserted.
 
-use biofilm_dpd::paper::{run_all, trends};
+use biofilm_dpd::app::paper::{run_all, trends};
 
 #[test]
 fn growth_rate_rises_with_flow_at_reduced_size() {

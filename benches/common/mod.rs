@@ -1,7 +1,7 @@
 //! What the benchmarks share: the channels they time and the thread pools they run on.
 
 use biofilm_dpd::config::Config;
-use biofilm_dpd::presets::preset;
+use biofilm_dpd::config::presets::preset;
 use rayon::{ThreadPool, ThreadPoolBuilder};
 
 /// The paper channel (50 x 20 with walls, 4,400 particles) and a channel 25 times longer and

@@ -65,7 +65,7 @@ fn spread_offsets(dx: f64, dy: f64) -> Vec<Vec<(isize, isize)>> {
 }
 
 /// Biomass spreading (Sec. II.B of the paper, in the spirit of the DPD rule
-/// of `crate::biomass::spread`): every biofilm cell with `c_b > 1` keeps
+/// of `crate::biology::biomass::spread`): every biofilm cell with `c_b > 1` keeps
 /// `c_b = 1` and hands the excess `c_b - 1` to the nearest fluid cell whose
 /// centre lies within [`SPREAD_RADIUS`] = r_c of its own centre (within one
 /// cell spacing on grids coarser than r_c, so that the 4-neighbours are

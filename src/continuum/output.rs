@@ -6,9 +6,9 @@ use super::flow::FlowField;
 use super::grid::{CellKind, Mask};
 
 /// One bin of the field CSV (`count` and `density` are 0 for the continuum: no particles).
-pub use crate::fields::Bin as BinRow;
+pub use crate::analysis::fields::Bin as BinRow;
 /// Header of the field CSV, shared with the particle code.
-pub use crate::fields::HEADER as FIELD_CSV_HEADER;
+pub use crate::analysis::fields::HEADER as FIELD_CSV_HEADER;
 
 /// Output bins: `nx x ny` equal rectangles over `[x_lo, x_hi] x [y_lo, y_hi]`
 /// (r_c); x must lie within `[0, length]`, y may extend into the walls.
@@ -119,7 +119,7 @@ pub fn write_field_csv(
     cb: &[f64],
 ) -> Result<(), String> {
     let rows = bin_fields(bins, mask, flow, c, cb)?;
-    crate::output::write_atomic(path, crate::fields::bins_csv(&rows).as_bytes())
+    crate::io::output::write_atomic(path, crate::analysis::fields::bins_csv(&rows).as_bytes())
         .map_err(|e| format!("writing {}: {e}", path.display()))
 }
 

@@ -10,8 +10,8 @@ use crate::config::Config;
 
 /// Kinematic viscosity of the DPD fluid [r_c^2 / time], measured by the
 /// `poiseuille` validation case (the same value as
-/// [`crate::presets::NU_MEASURED`]); the continuum `nu` of DPD runs.
-pub const NU_MEASURED: f64 = crate::presets::NU_MEASURED;
+/// [`crate::config::presets::NU_MEASURED`]); the continuum `nu` of DPD runs.
+pub const NU_MEASURED: f64 = crate::config::presets::NU_MEASURED;
 
 /// Substrate diffusivity of the DPD model [r_c^2 / time] with moving particles, measured by the
 /// `diffusion` validation case (1.128 +- 0.003 at rho = 4, lambda_ff = 3.3; the exchange alone

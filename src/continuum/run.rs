@@ -11,10 +11,10 @@ use super::grid::{CellKind, Grid, Mask};
 use super::growth::grow;
 use super::output::{BinGrid, write_field_csv};
 use super::params::ContinuumParams;
+use crate::app::run::{output_steps, step_file};
 use crate::config::Config;
-use crate::output::write_atomic;
-use crate::rng::{Stream, setup_rng};
-use crate::run::{output_steps, step_file};
+use crate::engine::rng::{Stream, setup_rng};
+use crate::io::output::write_atomic;
 
 /// Time between steady flow solves of a continuum run while the biofilm
 /// grows [time]: the flow follows the mask with at most this lag. At
@@ -47,7 +47,7 @@ pub struct ContinuumRunSummary {
 
 /// The inoculum of a continuum run: `config.biofilm.inoculum` cells of the
 /// first row (on the lower wall) get `c_b = config.biofilm.initial_biomass`.
-/// The sites are the DPD's ([`crate::biomass::inoculate`]): the wall is cut
+/// The sites are the DPD's ([`crate::biology::biomass::inoculate`]): the wall is cut
 /// into equal segments and one target x is drawn uniformly in each from the
 /// seed's `Inoculation` stream; the cell of row 0 containing the target
 /// becomes biofilm (the DPD takes the fluid particle nearest to it).
@@ -67,7 +67,7 @@ pub fn inoculum(config: &Config, grid: Grid) -> (Mask, Vec<f64>) {
 
 /// The output bins of a DPD configuration: `config.output.bins` over the
 /// whole box, walls included (x in `[0, length]`, y in
-/// `[-wall_thickness, width + wall_thickness]`), as [`crate::fields`] bins.
+/// `[-wall_thickness, width + wall_thickness]`), as [`crate::analysis::fields`] bins.
 pub fn output_bins(config: &Config) -> BinGrid {
     let g = &config.geometry;
     BinGrid {

@@ -2,10 +2,10 @@
 
 use super::stats::{block_means, fit_parabola, mean_and_error};
 use super::{Measurement, measured, param, param_list};
+use crate::analysis::fields::FieldAccumulator;
+use crate::analysis::observables::Observables;
+use crate::config::presets::preset;
 use crate::config::{Config, WallRule};
-use crate::fields::FieldAccumulator;
-use crate::observables::Observables;
-use crate::presets::preset;
 use crate::sim::Simulation;
 
 /// Runs case `name` with the size table `size`.
@@ -274,10 +274,10 @@ fn determinism(size: &toml::Table) -> Result<Vec<Measurement>, String> {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().map_err(|e| e.to_string())?;
         let team = pool.install(|| -> Result<Vec<u64>, String> {
             let mut sim = new_sim(&long)?;
-            if crate::state::chunk_len(sim.particles.len()) == sim.particles.len() {
+            if crate::engine::state::chunk_len(sim.particles.len()) == sim.particles.len() {
                 return Err(format!("team_length {} gives one chunk: at least 2,048 particles", long.geometry.length));
             }
-            crate::team::with_team(2, || sim.advance_by(steps));
+            crate::engine::team::with_team(2, || sim.advance_by(steps));
             Ok(fingerprint(&sim))
         })?;
         team_differ += differ(&trajectory(&long, 1, false)?, &team);
@@ -298,8 +298,8 @@ fn determinism(size: &toml::Table) -> Result<Vec<Measurement>, String> {
 /// with fluctuating exchange across its boundaries, a channel with a fixed biofilm slab (fig2) and
 /// one with a bonded, moving slab (fig7); c_s varies in space so that pairs exchange substrate.
 fn neighbours(size: &toml::Table) -> Result<Vec<Measurement>, String> {
-    use crate::simd::Instructions;
-    use crate::state::ParticleKind;
+    use crate::engine::simd::Instructions;
+    use crate::engine::state::ParticleKind;
     let (mut worst_force, mut worst_rate, mut worst_bond, mut bond_scale, mut missing) =
         (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0);
     for k in 0..param(size, "configurations")? as u64 {
@@ -347,7 +347,7 @@ fn neighbours(size: &toml::Table) -> Result<Vec<Measurement>, String> {
 /// (lambda / 2N) sum over carrier pairs of W(r) r^2: the frozen-particle diffusivity
 /// (lambda rho / 4) Int g(r) W(r) r^2 d^2r with the configuration's own g(r) [r_c^2 / time].
 fn pair_sum_diffusivity(sim: &Simulation, lambda: f64) -> f64 {
-    use crate::state::ParticleKind;
+    use crate::engine::state::ParticleKind;
     let p = &sim.particles;
     let mut sum = 0.0;
     let cells = sim.cells();
@@ -517,7 +517,7 @@ fn diffusion(size: &toml::Table) -> Result<Vec<Measurement>, String> {
 
 /// Eq. (20) on biofilm particles at fixed c_s: exponential growth, zero at c_s^c.
 fn monod(size: &toml::Table) -> Result<Vec<Measurement>, String> {
-    use crate::biomass::critical_concentration;
+    use crate::biology::biomass::critical_concentration;
     let mut c = preset("fig2").expect("preset exists");
     c.geometry.length = 6.0;
     c.geometry.width = 4.0;
@@ -547,13 +547,14 @@ fn monod(size: &toml::Table) -> Result<Vec<Measurement>, String> {
             let exact = c_b0 * (rate * t).exp();
             let p = &sim.particles;
             for i in 0..p.len() {
-                if p.kind[i] == crate::state::ParticleKind::Biofilm {
+                if p.kind[i] == crate::engine::state::ParticleKind::Biofilm {
                     worst = worst.max((p.c_b[i] / exact - 1.0).abs());
                 }
             }
         }
         let p = &sim.particles;
-        let i = p.kind.iter().position(|&k| k == crate::state::ParticleKind::Biofilm).ok_or("no biofilm placed")?;
+        let i =
+            p.kind.iter().position(|&k| k == crate::engine::state::ParticleKind::Biofilm).ok_or("no biofilm placed")?;
         out.push(measured(id, (p.c_b[i] / c_b0).ln() / time - rate, 0.0));
         if id == "rate_saturated" {
             out.push(measured("trajectory_error", worst, 0.0));
@@ -565,7 +566,7 @@ fn monod(size: &toml::Table) -> Result<Vec<Measurement>, String> {
 
 /// Steady substrate in a flat biofilm slab fed at its surface with c_s = 1.
 fn penetration(size: &toml::Table) -> Result<Vec<Measurement>, String> {
-    use crate::state::ParticleKind;
+    use crate::engine::state::ParticleKind;
     let mut c = preset("fig2").expect("preset exists");
     c.geometry.length = param(size, "length")?;
     c.geometry.width = param(size, "width")?;
@@ -688,7 +689,7 @@ fn slab_solution(d: f64, k2: f64, k4: f64, h: f64, n: usize) -> Vec<f64> {
 
 /// Substrate and biomass budgets close to round-off at every step.
 fn budgets(size: &toml::Table) -> Result<Vec<Measurement>, String> {
-    use crate::state::ParticleKind;
+    use crate::engine::state::ParticleKind;
     let steps = param(size, "steps")? as u64;
     // (a) No reaction, fluctuating exchange on: total substrate constant.
     let mut c = equilibrium_box(size)?;
@@ -741,7 +742,7 @@ const SHEAR_SAMPLE: f64 = 0.5;
 /// every [`SHEAR_SAMPLE`] over `pre` (no load), `load` (force `force` [energy / r_c] along x on
 /// every biofilm particle) and `release` (no load); and the biofilm number density [1 / r_c^2].
 fn shear_cycle(size: &toml::Table, s_bb: f64, force: f64, seed: u64) -> Result<(Vec<f64>, f64), String> {
-    use crate::state::ParticleKind;
+    use crate::engine::state::ParticleKind;
     let mut c = preset("poiseuille").expect("preset exists");
     c.seed = seed;
     c.geometry.length = param(size, "length")?;
@@ -896,7 +897,7 @@ fn elasticity(size: &toml::Table) -> Result<Vec<Measurement>, String> {
 /// strengths `s_bb`, `s_bw` [energy / r_c], recorded as the run driver does (fragments at every
 /// output interval, `FragmentTracker`): (all events, events of fragments of two or more particles).
 fn detachment_events(size: &toml::Table, s_bb: f64, s_bw: f64, seed: u64) -> Result<(usize, usize), String> {
-    use crate::fragments::{FragmentTracker, find_fragments};
+    use crate::analysis::fragments::{FragmentTracker, find_fragments};
     let mut c = preset("fig7").expect("preset exists");
     c.seed = seed;
     c.geometry.length = param(size, "length")?;
@@ -950,10 +951,10 @@ fn detachment(size: &toml::Table) -> Result<Vec<Measurement>, String> {
 fn trends(size: &toml::Table) -> Result<Vec<Measurement>, String> {
     let dir = std::env::temp_dir().join(format!("biofilm-dpd-trends-{}", std::process::id()));
     let presets = ["fig2", "fig3", "fig4", "fig6-slow", "fig6", "fig6-fast"];
-    let results = crate::paper::run_all(&dir, &presets, param(size, "seeds")? as u64, param(size, "scale")?, 600);
+    let results = crate::app::paper::run_all(&dir, &presets, param(size, "seeds")? as u64, param(size, "scale")?, 600);
     let _ = std::fs::remove_dir_all(&dir);
     let results = results?;
-    Ok(crate::paper::trends(&results)
+    Ok(crate::app::paper::trends(&results)
         .into_iter()
         .zip(["a", "b", "c", "d", "e"])
         .map(|(t, id)| measured(&format!("claim_{id}"), t.steps.iter().filter(|&&s| s).count() as f64, 0.0))

@@ -4,14 +4,14 @@
 
 use super::stats::mean_and_error;
 use super::{Measurement, measured, param};
+use crate::analysis::fields::{Bin, FieldAccumulator};
+use crate::config::presets::preset;
 use crate::continuum::{
     BinGrid, BinRow, CellKind, ContinuumParams, D_MEASURED, FlowField, Grid, Mask, NU_MEASURED, bin_fields,
     semicircle_mound, solve_flow, solve_substrate_steady, verify,
 };
-use crate::fields::{Bin, FieldAccumulator};
-use crate::presets::preset;
+use crate::engine::state::ParticleKind;
 use crate::sim::Simulation;
-use crate::state::ParticleKind;
 
 fn extra(check: &verify::Check, name: &str) -> f64 {
     check.extra.iter().find(|e| e.0 == name).map(|e| e.1).unwrap_or(f64::NAN)

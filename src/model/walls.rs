@@ -12,9 +12,9 @@ use std::hint::select_unpredictable;
 use multiversion::multiversion;
 
 use crate::config::WallRule;
-use crate::fixed::to_fine;
-use crate::forces::Mobility;
-use crate::state::{Chunk, ParticleKind};
+use crate::engine::fixed::to_fine;
+use crate::engine::state::{Chunk, ParticleKind};
+use crate::model::dpd::Mobility;
 
 /// Where the channel's wall surfaces are, or none for a periodic box.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -74,7 +74,7 @@ fn wrap(x: f64, l: f64) -> f64 {
 /// and the inlet: fluid that leaves through the outlet (x >= length) re-enters at x = 0 with the
 /// inlet concentration. `pred` are the chunk's predicted velocities [r_c / time]. Returns the
 /// substrate added by the inlet (the sum of c_in - c_s over re-entering particles,
-/// dimensionless) in the fine fixed point of [`crate::fixed::to_fine`], whose sums over chunks
+/// dimensionless) in the fine fixed point of [`crate::engine::fixed::to_fine`], whose sums over chunks
 /// are exact.
 #[allow(clippy::too_many_arguments)]
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2", "x86_64+avx2"))]

@@ -5,10 +5,10 @@
 //! budgets and whether inoculation happened. Floating-point values are stored as their IEEE bits,
 //! so a checkpoint reads back exactly.
 
+use crate::analysis::fragments::FragmentTracker;
 use crate::config::{Config, ConfigError};
-use crate::fragments::FragmentTracker;
+use crate::engine::state::{ParticleKind, Particles};
 use crate::sim::{Budget, Simulation};
-use crate::state::{ParticleKind, Particles};
 use serde::{Deserialize, Serialize};
 
 /// Version of the checkpoint format.

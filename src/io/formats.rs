@@ -28,10 +28,10 @@
 //! written are dropped first, so writing a step again replaces it; [`reset_series`] starts a new
 //! series.
 
-use crate::cells::Domain;
-use crate::fields::FieldAccumulator;
-use crate::output::write_atomic;
-use crate::state::{ParticleKind, Particles};
+use crate::analysis::fields::FieldAccumulator;
+use crate::engine::cells::Domain;
+use crate::engine::state::{ParticleKind, Particles};
+use crate::io::output::write_atomic;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -39,7 +39,7 @@ use std::path::{Path, PathBuf};
 pub const XYZ_PROPERTIES: &str = "id:I:1:species:S:1:pos:R:3:velo:R:3:c_s:R:1:c_b:R:1";
 
 /// File name of an output step's VTK file with extension `ext` (`vtu` or `vti`), e.g.
-/// `000000200.vtu`, matching the CSV names of [`crate::run::step_file`].
+/// `000000200.vtu`, matching the CSV names of [`crate::app::run::step_file`].
 pub fn vtk_name(step: u64, ext: &str) -> String {
     format!("{step:09}.{ext}")
 }
@@ -156,7 +156,7 @@ pub fn vti_string(fields: &FieldAccumulator, time: f64) -> String {
         "<Piece Extent=\"0 {nx} 0 {ny} 0 0\">\n<PointData>\n</PointData>\n<CellData Scalars=\"density\" Vectors=\"velocity\">"
     )
     .expect("write to String");
-    let scalar = |out: &mut String, name: &str, f: fn(&crate::fields::Bin) -> f64| {
+    let scalar = |out: &mut String, name: &str, f: fn(&crate::analysis::fields::Bin) -> f64| {
         data_array(out, "Float64", Some(name), 1, &floats(bins.iter().map(f), 4));
     };
     scalar(&mut out, "count", |b| b.count);

@@ -8,7 +8,7 @@
 //! worker count), `start_time` and `end_time` (RFC 3339, UTC), and `command_line`.
 
 use crate::config::Config;
-use crate::output::write_atomic;
+use crate::io::output::write_atomic;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::process::{Command, Stdio};

@@ -6,8 +6,8 @@
 //! adhesion range r_0_bw of a wall particle. A fragment is named by the smallest id among its
 //! particles.
 
-use crate::cells::{CellList, Domain};
-use crate::state::{ParticleKind, Particles};
+use crate::engine::cells::{CellList, Domain};
+use crate::engine::state::{ParticleKind, Particles};
 use serde::{Deserialize, Serialize};
 
 /// One fragment at one time.

@@ -1,8 +1,8 @@
 //! Whole-system observables written to `observables.csv`.
 
 use crate::config::BoxKind;
+use crate::engine::state::ParticleKind;
 use crate::sim::Simulation;
-use crate::state::ParticleKind;
 
 /// One row of `observables.csv`.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -3,23 +3,23 @@
 use multiversion::multiversion;
 use std::borrow::Cow;
 
-use crate::biomass;
-use crate::cells::{CellList, Domain, brute_force_pairs};
+use crate::biology::biomass;
+use crate::biology::reaction::{Reacted, Reaction};
 use crate::config::{BoxKind, Config, ConfigError, Dpd, InitialFlow};
-use crate::fixed::from_fine;
-use crate::forces::{Mobility, PairTable};
-use crate::integrate;
-use crate::interactions::{PassSettings, Workspace, brute_force_pair_terms, pair_pass};
-use crate::neighbours::{Drift, PairList, listed_pairs_within_cutoff};
-use crate::reaction::{Reacted, Reaction};
-use crate::rng::{Stream, setup_rng};
-use crate::simd::Instructions;
-use crate::state::{
+use crate::engine::cells::{CellList, Domain, brute_force_pairs};
+use crate::engine::fixed::from_fine;
+use crate::engine::integrate;
+use crate::engine::neighbours::{Drift, PairList, listed_pairs_within_cutoff};
+use crate::engine::pass::{PassSettings, Workspace, brute_force_pair_terms, pair_pass};
+use crate::engine::rng::{Stream, setup_rng};
+use crate::engine::simd::Instructions;
+use crate::engine::state::{
     Chunk, PIECE, ParticleKind, Particles, PermuteScratch, apply_permutation, chunk_len, claim_for_writing,
 };
-use crate::substrate::ExchangeParams;
-use crate::team;
-use crate::walls::{Inlet, Walls, apply_boundaries};
+use crate::engine::team;
+use crate::model::dpd::{Mobility, PairTable};
+use crate::model::exchange::ExchangeParams;
+use crate::model::walls::{Inlet, Walls, apply_boundaries};
 use rand::RngExt;
 use rand_distr::{Distribution, Normal};
 
@@ -918,7 +918,7 @@ fn all_moving_healthy(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::presets::preset;
+    use crate::config::presets::preset;
 
     /// The poiseuille channel shrunk to 12 x 6 (walls relaxed for 0.1).
     fn small_channel() -> Simulation {
@@ -997,8 +997,10 @@ mod tests {
             let mut team = single.clone();
             let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
             one.install(|| (0..40).for_each(|_| single.advance()));
-            crate::team::with_team(2, || {
-                assert!(crate::team::runs_together(2) && chunk_len(team.particles.len()) < team.particles.len());
+            crate::engine::team::with_team(2, || {
+                assert!(
+                    crate::engine::team::runs_together(2) && chunk_len(team.particles.len()) < team.particles.len()
+                );
                 team.advance_by(25);
                 team.advance_by(15);
             });
@@ -1023,7 +1025,7 @@ mod tests {
         let mut together = single.clone();
         let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
         one.install(|| (0..40).for_each(|_| single.advance()));
-        crate::team::with_team(2, || {
+        crate::engine::team::with_team(2, || {
             together.advance_by(25);
             together.advance_by(15);
         });
@@ -1046,12 +1048,12 @@ mod tests {
             for (threads, team) in [(1, false), (2, false), (2, true)] {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
                 let on_team = |body: &mut dyn FnMut()| {
-                    if team { crate::team::with_team(threads, body) } else { body() }
+                    if team { crate::engine::team::with_team(threads, body) } else { body() }
                 };
                 pool.install(|| {
                     on_team(&mut || {
                         assert_eq!(
-                            crate::team::runs_together(2),
+                            crate::engine::team::runs_together(2),
                             team,
                             "the pass and the chunks run together on the team"
                         );

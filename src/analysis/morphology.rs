@@ -17,9 +17,9 @@
 //!   surface up to where the binned c_s first reaches 0.1, as the paper measures it; mean over
 //!   those columns; NaN when no column reaches 0.1 above its biofilm (a starved channel).
 
-use crate::cells::{CellList, Domain};
-use crate::fields::Bin;
-use crate::state::{ParticleKind, Particles};
+use crate::analysis::fields::Bin;
+use crate::engine::cells::{CellList, Domain};
+use crate::engine::state::{ParticleKind, Particles};
 
 /// Header of morphology.csv.
 pub const HEADER: &str = "time,biofilm_count,biomass,area,max_height,mean_height,interface_length,compactness,roughness,live_layer,boundary_layer";

@@ -1,8 +1,8 @@
 //! Binned fields averaged over an output interval (the paper's 60 x 30 bins over the whole box,
 //! walls included).
 
-use crate::cells::Domain;
-use crate::state::{ParticleKind, Particles};
+use crate::engine::cells::Domain;
+use crate::engine::state::{ParticleKind, Particles};
 
 /// CSV header of a field file.
 pub const HEADER: &str = "ix,iy,x,y,count,density,vx,vy,c_s,c_b,frac_fluid,frac_biofilm,frac_wall";

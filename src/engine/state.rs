@@ -120,7 +120,7 @@ pub fn apply_permutation<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32], s
     scratch.resize(v.len(), fill);
     let len = chunk_len(v.len());
     let source = &v[..];
-    crate::team::for_each(scratch.chunks_mut(len).zip(order.chunks(len)), |(target, order)| {
+    crate::engine::team::for_each(scratch.chunks_mut(len).zip(order.chunks(len)), |(target, order)| {
         for (t, &k) in target.iter_mut().zip(order) {
             *t = source[k as usize];
         }
@@ -133,12 +133,12 @@ pub fn apply_permutation<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32], s
 const SERIAL_BELOW: usize = 2_048;
 
 /// Length of the chunks that a per-particle phase over `n` particles is cut into: one chunk per
-/// thread ([`crate::team::threads`]; the phases cost the same per particle), or one chunk for
+/// thread ([`crate::engine::team::threads`]; the phases cost the same per particle), or one chunk for
 /// small systems. A
 /// per-particle update gives the same bits for any chunking, and every reduction over chunks is
 /// exact (integer and fixed-point sums, minima, maxima), so results never depend on it.
 pub fn chunk_len(n: usize) -> usize {
-    let threads = crate::team::threads();
+    let threads = crate::engine::team::threads();
     if threads == 1 || n < SERIAL_BELOW { n.max(1) } else { n.div_ceil(threads) }
 }
 
@@ -150,7 +150,7 @@ pub fn chunk_len(n: usize) -> usize {
 /// value changes.
 pub fn claim_for_writing<T>(values: &[T]) {
     #[cfg(target_arch = "x86_64")]
-    if crate::simd::prefetchw_available() {
+    if crate::engine::simd::prefetchw_available() {
         const LINE: usize = 64;
         let start = values.as_ptr() as usize;
         let end = start + std::mem::size_of_val(values);

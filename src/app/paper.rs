@@ -5,9 +5,9 @@
 //! standard errors; a claim over three conditions holds when both consecutive steps go the
 //! claimed way and count.
 
+use crate::app::run::{Progress, panel_steps, render_run, run};
 use crate::config::Config;
-use crate::presets::preset;
-use crate::run::{Progress, panel_steps, render_run, run};
+use crate::config::presets::preset;
 use crate::validation::stats::mean_and_error;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
@@ -200,6 +200,6 @@ pub fn reproduce(out: &Path, seeds: u64) -> Result<PathBuf, String> {
     let results = run_all(out, PRESETS, seeds, 1.0, 1200)?;
     let text = summary_markdown(&results, seeds);
     let path = out.join("summary.md");
-    crate::output::write_atomic(&path, text.as_bytes()).map_err(|e| e.to_string())?;
+    crate::io::output::write_atomic(&path, text.as_bytes()).map_err(|e| e.to_string())?;
     Ok(path)
 }

@@ -5,6 +5,8 @@
 //! energy in k_B T). The biofilm kinetics use the paper's dimensionless numbers k2, k3, k4; one DPD
 //! time unit is one unit of the paper's t* (Eqs. 10-13 with Pe_b = 1/D and Re_b = 1/nu).
 
+pub mod presets;
+
 use serde::{Deserialize, Serialize};
 use std::fmt;
 

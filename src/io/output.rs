@@ -1,6 +1,6 @@
 //! Files: atomic writes and the particle snapshot format.
 
-use crate::state::Particles;
+use crate::engine::state::Particles;
 use std::io::Write;
 use std::path::Path;
 
@@ -45,7 +45,7 @@ pub fn particles_csv(p: &Particles) -> String {
 
 /// Reads a particle snapshot written by [`particles_csv`] as views for rendering.
 pub fn read_particles(path: &Path) -> Result<Vec<crate::render::ParticleView>, String> {
-    use crate::state::ParticleKind;
+    use crate::engine::state::ParticleKind;
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let bad = |line: usize| format!("{}: malformed line {line}", path.display());
     text.lines()
@@ -68,7 +68,7 @@ pub fn read_particles(path: &Path) -> Result<Vec<crate::render::ParticleView>, S
         .collect()
 }
 
-/// Reads a field file written by [`crate::fields::FieldAccumulator::to_csv`] into the renderer's
+/// Reads a field file written by [`crate::analysis::fields::FieldAccumulator::to_csv`] into the renderer's
 /// binned field (extent from the bin centres and the bin count).
 pub fn read_field(path: &Path) -> Result<crate::render::BinnedField, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;

@@ -1,16 +1,16 @@
 //! The run driver: equilibration, inoculation, growth, and the outputs of a run directory.
 
-use crate::checkpoint::Checkpoint;
+use crate::analysis::fields::FieldAccumulator;
+use crate::analysis::fragments::{EVENTS_HEADER, FRAGMENTS_HEADER, FragmentTracker, find_fragments};
+use crate::analysis::morphology::{HEADER as MORPHOLOGY_HEADER, Morphology};
+use crate::analysis::observables::{HEADER, Observables};
 use crate::config::Config;
-use crate::fields::FieldAccumulator;
-use crate::formats::write_outputs;
-use crate::fragments::{EVENTS_HEADER, FRAGMENTS_HEADER, FragmentTracker, find_fragments};
-use crate::morphology::{HEADER as MORPHOLOGY_HEADER, Morphology};
-use crate::observables::{HEADER, Observables};
-use crate::output::{particles_csv, write_atomic};
-use crate::provenance::write_manifest;
+use crate::engine::simd::Instructions;
+use crate::io::checkpoint::Checkpoint;
+use crate::io::formats::write_outputs;
+use crate::io::output::{particles_csv, write_atomic};
+use crate::io::provenance::write_manifest;
 use crate::sim::Simulation;
-use crate::simd::Instructions;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -64,7 +64,7 @@ pub fn step_file(step: u64) -> String {
 /// Runs `config` and writes `out/config.toml`, `out/observables.csv`, `out/fields/<step>.csv`,
 /// `out/particles/<step>.csv` and `out/checkpoint.json` (at every output). The configuration is
 /// validated before anything is written.
-/// The steps run on a [`crate::team`] of `threads` threads (the caller's among them): the
+/// The steps run on a [`crate::engine::team`] of `threads` threads (the caller's among them): the
 /// rayon pool's size for a single run, 1 for runs that are themselves jobs of a parallel batch.
 pub fn run(
     config: &Config,
@@ -73,17 +73,17 @@ pub fn run(
     threads: usize,
 ) -> Result<RunSummary, Box<dyn std::error::Error>> {
     config.validate()?;
-    crate::team::with_team(threads, || {
+    crate::engine::team::with_team(threads, || {
         let sim = Simulation::new(config)?;
         let first = Observables::measure(&sim).csv_row();
-        crate::formats::reset_series(out)?;
+        crate::io::formats::reset_series(out)?;
         drive(sim, vec![first], FragmentTracker::default(), Vec::new(), out, progress)
     })
 }
 
 /// Continues the run in `out` from its checkpoint, with `overrides` (only `run.duration` and
 /// `output.*` may change), to the end of the (possibly extended) run. N + M steps with a resume
-/// at N are bit-identical to N + M steps straight. The steps run on a [`crate::team`] of
+/// at N are bit-identical to N + M steps straight. The steps run on a [`crate::engine::team`] of
 /// `threads` threads as in [`run`].
 pub fn resume(
     out: &Path,
@@ -98,7 +98,7 @@ pub fn resume(
     let stored = Config::from_toml(&checkpoint.config, "checkpoint")?;
     let config = stored.with_overrides(overrides)?;
     let sim = checkpoint.restore(&config)?;
-    crate::team::with_team(threads, || {
+    crate::engine::team::with_team(threads, || {
         drive(sim, checkpoint.observables, checkpoint.fragments, checkpoint.morphology, out, progress)
     })
 }
@@ -232,7 +232,7 @@ fn write_lines(path: &Path, header: &str, rows: &[String]) -> std::io::Result<()
 /// Renders the outputs at `steps` of run directory `dir` into `dir/panels/<step>.png` (the
 /// Figs. 2-4 and 6 style) and `dir/panels/<step>-biomass.png` (Fig. 5 style); returns the files.
 pub fn render_run(dir: &Path, steps: &[u64], width_px: u32) -> Result<Vec<PathBuf>, String> {
-    use crate::output::{read_field, read_particles};
+    use crate::io::output::{read_field, read_particles};
     use crate::render::{Frame, render_biomass, render_frame};
     let text = std::fs::read_to_string(dir.join("config.toml"))
         .map_err(|e| format!("{} is not a run directory: {e}", dir.display()))?;

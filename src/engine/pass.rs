@@ -17,16 +17,18 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use arrayvec::ArrayVec;
 use crossbeam_utils::CachePadded;
 
-use crate::bonds::{Bond, bond_force};
-use crate::cells::{Domain, min_image};
-use crate::fixed::{FIXED_SCALE, to_fixed_lanes};
-use crate::forces::{PairCoefficients, PairTable, dpd_pair};
-use crate::neighbours::{BLOCK, PairList, Segment};
-use crate::rng::{LANES, Stream, pair_words, pair_words_lanes, unit_variance};
-use crate::simd::Instructions;
-use crate::state::{Chunk, PIECE, ParticleKind, Particles, SharedParticles, SharedSlice, chunk_len, claim_for_writing};
-use crate::substrate::{ExchangeParams, exchange_pair};
-use crate::team::{FromBothEnds, Handoff, MAX_THREADS, runs_together};
+use crate::engine::cells::{Domain, min_image};
+use crate::engine::fixed::{FIXED_SCALE, to_fixed_lanes};
+use crate::engine::neighbours::{BLOCK, PairList, Segment};
+use crate::engine::rng::{LANES, Stream, pair_words, pair_words_lanes, unit_variance};
+use crate::engine::simd::Instructions;
+use crate::engine::state::{
+    Chunk, PIECE, ParticleKind, Particles, SharedParticles, SharedSlice, chunk_len, claim_for_writing,
+};
+use crate::engine::team::{FromBothEnds, Handoff, MAX_THREADS, runs_together};
+use crate::model::bonds::{Bond, bond_force};
+use crate::model::dpd::{PairCoefficients, PairTable, dpd_pair};
+use crate::model::exchange::{ExchangeParams, exchange_pair};
 
 /// Word of the pair's Philox block used for the random force of Eq. (18).
 const WORD_FORCE: usize = 0;
@@ -828,7 +830,7 @@ unsafe fn pair_fields_avx512(
     (t, rule): FieldRules,
     PairFields { lo, hi, pair_kinds, force, strength, exchange, c_a, c_b }: PairFields,
 ) {
-    use crate::simd::for_each_slot_vector;
+    use crate::engine::simd::for_each_slot_vector;
     use std::arch::x86_64::*;
     let m = a.len();
     let whole = m.next_multiple_of(8);
@@ -913,7 +915,7 @@ unsafe fn within_cutoff_avx512(
     domain: &Domain,
     mark_across_x: bool,
 ) -> usize {
-    use crate::simd::{for_each_slot_vector, image_avx512};
+    use crate::engine::simd::{for_each_slot_vector, image_avx512};
     use std::arch::x86_64::*;
     let [first, second] = entries;
     let len = first.len();
@@ -1369,12 +1371,12 @@ pub fn pair_pass<R: Send + Default>(
             let meet = worker.map(|worker| pass(k, worker)).unwrap_or_default();
             buffers.map_or_else(R::default, |b| add_up(k, b, Some(meet)))
         };
-        crate::team::map_reduce(items, both, R::default, &combine)
+        crate::engine::team::map_reduce(items, both, R::default, &combine)
     } else {
-        crate::team::for_each(workers.iter_mut().enumerate(), |(k, worker)| {
+        crate::engine::team::for_each(workers.iter_mut().enumerate(), |(k, worker)| {
             pass(k, worker);
         });
-        crate::team::map_reduce(buffers.enumerate(), |(k, b)| add_up(k, b, None), R::default, &combine)
+        crate::engine::team::map_reduce(buffers.enumerate(), |(k, b)| add_up(k, b, None), R::default, &combine)
     };
     drop(handed);
     // What the chunks set back to 0: worker k's sums over the slots chunk k finished.

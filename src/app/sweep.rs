@@ -1,9 +1,9 @@
 //! `biofilm-dpd sweep`: a grid of parameter values (and seeds) run in parallel, the final
 //! morphology of each run in one CSV, and a phase diagram of compactness and growth rate.
 
+use crate::app::run::{Progress, run};
 use crate::config::Config;
-use crate::output::write_atomic;
-use crate::run::{Progress, run};
+use crate::io::output::write_atomic;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 

@@ -1,8 +1,8 @@
 //! Biomass: inoculation, growth and decay (Eq. 20), and spreading of excess biomass (Sec. II.B).
 
-use crate::cells::{CellList, Domain};
-use crate::rng::{Stream, setup_rng};
-use crate::state::{ParticleKind, Particles};
+use crate::engine::cells::{CellList, Domain};
+use crate::engine::rng::{Stream, setup_rng};
+use crate::engine::state::{ParticleKind, Particles};
 use rand::RngExt;
 
 /// Eq. (20), dc_b/dt = c_b [c_s / (k2 + c_s) - k3], over one step with c_s held fixed: the exact

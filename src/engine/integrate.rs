@@ -14,8 +14,8 @@ use std::hint::select_unpredictable;
 
 use multiversion::multiversion;
 
-use crate::forces::Mobility;
-use crate::state::Chunk;
+use crate::engine::state::Chunk;
+use crate::model::dpd::Mobility;
 
 /// First half of a step for the particles of `p`: moves mobile particles, writes the predicted
 /// velocities v~ into `pred` [r_c / time] (slices of the chunk's length) and leaves

@@ -4,15 +4,15 @@
 //! step, while the piece is in cache; spreading (Sec. II.B), which needs the neighbourhood,
 //! comes after that phase and only when some particle has biomass to give.
 //!
-//! Determinism: the budget terms are summed in the fine fixed point of [`crate::fixed`], so a
+//! Determinism: the budget terms are summed in the fine fixed point of [`crate::engine::fixed`], so a
 //! step's totals are the same bits whatever the pieces, their order, the thread count and the
 //! storage order.
 
-use crate::biomass;
+use crate::biology::biomass;
 use crate::config::Biofilm;
-use crate::fixed::to_fine;
-use crate::state::ParticleKind;
-use crate::substrate::monod_uptake;
+use crate::engine::fixed::to_fine;
+use crate::engine::state::ParticleKind;
+use crate::model::exchange::monod_uptake;
 
 /// Relative margin on the growth bound of [`Reaction::cannot_give`], far above the rounding of
 /// the few operations of [`biomass::grow`] (each exact to 2^-53 relative).
@@ -114,7 +114,7 @@ impl Reaction {
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::fixed::from_fine;
+    use crate::engine::fixed::from_fine;
 
     /// A fluid particle driven below 0 is clamped and counted; a biofilm particle takes up
     /// substrate and grows as Eq. (20) says; walls are left alone.

@@ -2,7 +2,7 @@
 //! sums of per-pair and per-particle terms are the same bits in any order, on any number of
 //! threads.
 
-use crate::rng::LANES;
+use crate::engine::rng::LANES;
 
 /// Fixed-point scale for per-particle sums: 2^40, exact under multiplication.
 pub const FIXED_SCALE: f64 = 1_099_511_627_776.0;

@@ -4,9 +4,9 @@
 //! v_ij = v_i - v_j. A positive scalar force pushes i away from j. Weights:
 //! W^R(r) = 1 - r, W^D(r) = (W^R)^2 = (1 - r)^2 for r < 1 (the paper's standard choice).
 
-use crate::bonds::Bond;
 use crate::config::{Biofilm, Dpd};
-use crate::state::ParticleKind;
+use crate::engine::state::ParticleKind;
+use crate::model::bonds::Bond;
 
 /// Scalar parts of one pair force along e_ij [energy / r_c]; the force on i is
 /// (conservative + dissipative + random) e_ij and the force on j its negative (Newton's third law).

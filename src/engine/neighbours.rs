@@ -18,9 +18,9 @@ use multiversion::multiversion;
 use std::ops::Range;
 use std::sync::atomic::AtomicUsize;
 
-use crate::cells::{CellList, Domain, min_image};
-use crate::state::{ParticleKind, chunk_len};
-use crate::team::{FromBothEnds, MAX_THREADS};
+use crate::engine::cells::{CellList, Domain, min_image};
+use crate::engine::state::{ParticleKind, chunk_len};
+use crate::engine::team::{FromBothEnds, MAX_THREADS};
 
 /// Relative margin on the half-skin displacement limit that absorbs rounding in the displacement
 /// and distance arithmetic (both are exact to ~1e-16 relative; the margin is far larger).
@@ -131,7 +131,7 @@ unsafe fn candidates_avx512(
     second: &mut [u32],
     mut n: usize,
 ) -> usize {
-    use crate::simd::image_avx512;
+    use crate::engine::simd::image_avx512;
     use std::arch::x86_64::*;
     let Scan { sorted: s, order, reach } = *scan;
     assert!(
@@ -149,7 +149,7 @@ unsafe fn candidates_avx512(
     let mut j = js.start;
     while j < js.end {
         let left = js.end - j;
-        let lanes: __mmask8 = crate::simd::lanes_left(left);
+        let lanes: __mmask8 = crate::engine::simd::lanes_left(left);
         // SAFETY (this block): masked loads read only lanes j..js.end, inside the slices; the
         // stores write 8 entries from n, inside `first`/`second` by the assertion above.
         unsafe {
@@ -268,7 +268,7 @@ impl Segment {
     /// its earlier claims.
     fn build(&mut self, share: HomeShare, cells: &CellList, sorted: &Sorted, domain: &Domain) {
         #[cfg(target_arch = "x86_64")]
-        if crate::simd::avx512_available() {
+        if crate::engine::simd::avx512_available() {
             // SAFETY: AVX-512F and VL were detected.
             unsafe { self.build_avx512(share, cells, sorted, domain) };
             return;
@@ -581,20 +581,23 @@ impl PairList {
         let targets = targets.zip(sorted.wall.chunks_mut(len)).zip(order.chunks(len));
         let references =
             self.x_ref.chunks_mut(len).zip(self.y_ref.chunks_mut(len)).zip(x.chunks(len)).zip(y.chunks(len));
-        crate::team::for_each(targets.zip(references), |(((((sx, sy), sid), swall), order), (((xr, yr), xc), yc))| {
-            for (q, &k) in order.iter().enumerate() {
-                let k = k as usize;
-                sx[q] = x[k];
-                sy[q] = y[k];
-                sid[q] = id[k];
-                swall[q] = (kind[k] == ParticleKind::Wall) as u32;
-            }
-            xr.copy_from_slice(xc);
-            yr.copy_from_slice(yc);
-        });
+        crate::engine::team::for_each(
+            targets.zip(references),
+            |(((((sx, sy), sid), swall), order), (((xr, yr), xc), yc))| {
+                for (q, &k) in order.iter().enumerate() {
+                    let k = k as usize;
+                    sx[q] = x[k];
+                    sy[q] = y[k];
+                    sid[q] = id[k];
+                    swall[q] = (kind[k] == ParticleKind::Wall) as u32;
+                }
+                xr.copy_from_slice(xc);
+                yr.copy_from_slice(yc);
+            },
+        );
         // The cells are split between threads by the pairs they listed at the last build, or,
         // at the first build, by their candidate pairs.
-        let parts = crate::team::threads();
+        let parts = crate::engine::team::threads();
         if parts > 1 {
             let history = self.segments.iter().map(|s| s.listed.len()).sum::<usize>() == self.cells.cell_count();
             if history {
@@ -611,7 +614,7 @@ impl PairList {
         let taken: ArrayVec<CachePadded<AtomicUsize>, { MAX_THREADS.div_ceil(2) }> =
             (0..blocks.len().div_ceil(2)).map(|_| Default::default()).collect();
         let (cells, sorted) = (&self.cells, &self.sorted);
-        crate::team::for_each(self.segments.iter_mut().enumerate(), |(k, segment)| {
+        crate::engine::team::for_each(self.segments.iter_mut().enumerate(), |(k, segment)| {
             let duo = duo_cells(k);
             let claims = FromBothEnds::new(&taken[k / 2], duo.len(), CLAIM_CELLS, k % 2 == 1);
             segment.build(HomeShare { duo, claims, only: blocks.len() == 1 }, cells, sorted, domain);
@@ -690,7 +693,7 @@ impl PairList {
         // First how many lie beyond, block by block, so that no particle is tested when there
         // are too many (a chunk stops counting once it alone has too many).
         let most = n.div_ceil(HOT_PER_PARTICLE).max(HOT_AT_LEAST);
-        let hot = crate::team::map_reduce(
+        let hot = crate::engine::team::map_reduce(
             chunks.clone().zip(self.hot_per_block.chunks_mut(blocks_per_chunk)),
             |(slots, hot_per_block)| {
                 let mut hot = 0;
@@ -711,7 +714,7 @@ impl PairList {
             return true;
         }
         let hot_per_block = &self.hot_per_block;
-        crate::team::map_reduce(
+        crate::engine::team::map_reduce(
             chunks.zip(hot_per_block.chunks(blocks_per_chunk)),
             |(slots, hot_per_block)| {
                 blocks(slots).zip(hot_per_block).any(|(b, &count)| {
@@ -935,7 +938,7 @@ pub fn listed_pairs_within_cutoff(list: &PairList, x: &[f64], y: &[f64], id: &[u
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cells::{brute_force_pairs, cell_list_pairs};
+    use crate::engine::cells::{brute_force_pairs, cell_list_pairs};
     use rand::{RngExt, SeedableRng};
 
     fn within_cutoff(list: &PairList, x: &[f64], y: &[f64], id: &[u32], d: &Domain) -> Vec<(u32, u32)> {
@@ -997,7 +1000,7 @@ mod tests {
     /// with walls (left out in pairs) and without, in a periodic box and a bounded one.
     #[test]
     fn simd_candidate_loop_lists_the_scalar_pairs() {
-        if !crate::simd::avx512_available() {
+        if !crate::engine::simd::avx512_available() {
             eprintln!("no AVX-512 on this CPU: the scalar candidate loop is the only one");
             return;
         }

@@ -8,7 +8,7 @@
 
 use multiversion::multiversion;
 
-use crate::state::{SharedSlice, chunk_len};
+use crate::engine::state::{SharedSlice, chunk_len};
 use std::ops::Range;
 
 /// The simulation box: x in [0, lx) always periodic; y in [y0, y0 + ly), periodic or bounded.
@@ -46,7 +46,7 @@ fn image(d: f64, l: f64) -> f64 {
 /// Minimum image of a separation `d` in a period `l` with `half` = l / 2 [r_c]: d - l where
 /// d > l / 2, d + l where d < -l / 2, else d. Written as two selects, so that it compiles without
 /// branches; every pair loop uses this arithmetic (and the SIMD loops its lane-wise copy,
-/// [`crate::simd::image_avx512`]).
+/// [`crate::engine::simd::image_avx512`]).
 #[inline(always)]
 pub fn min_image(d: f64, l: f64, half: f64) -> f64 {
     let r = if d > half { d - l } else { d };
@@ -157,7 +157,7 @@ impl CellList {
         let (mut cell_of, mut cursor) = (std::mem::take(&mut self.cell_of), std::mem::take(&mut self.cursor));
         let grid = &*self;
         let chunks = cell_of.chunks_mut(len).zip(cursor.chunks_mut(ncell)).zip(x.chunks(len)).zip(y.chunks(len));
-        crate::team::for_each(chunks, |(((cells, counts), x), y)| {
+        crate::engine::team::for_each(chunks, |(((cells, counts), x), y)| {
             cell_indices(grid, x, y, cells);
             for &c in &*cells {
                 counts[c as usize] += 1;
@@ -176,7 +176,7 @@ impl CellList {
         self.start[ncell] = place;
         let members = SharedSlice::new(&mut self.members);
         let chunks = cell_of.chunks(len).zip(cursor.chunks_mut(ncell)).enumerate();
-        crate::team::for_each(chunks, |(k, (cells, places))| {
+        crate::engine::team::for_each(chunks, |(k, (cells, places))| {
             for (q, &c) in cells.iter().enumerate() {
                 let place = places[c as usize] as usize;
                 places[c as usize] += 1;
