@@ -46,13 +46,13 @@ use std::time::Duration;
 
 use biofilm_dpd::engine::integrate::{correct, predict};
 use biofilm_dpd::engine::neighbours::PairList;
+use biofilm_dpd::engine::pass::PairModel;
 use biofilm_dpd::engine::pass::{PassSettings, Workspace, pair_pass};
 use biofilm_dpd::engine::rng::Stream;
 use biofilm_dpd::engine::simd::Instructions;
-use biofilm_dpd::engine::state::ParticleKind;
 use biofilm_dpd::engine::team::with_team;
-use biofilm_dpd::model::dpd::{Mobility, PairTable};
-use biofilm_dpd::model::exchange::ExchangeParams;
+use biofilm_dpd::model::paper::EXCHANGED;
+use biofilm_dpd::particles::SharedParticles;
 use biofilm_dpd::sim::Simulation;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rayon::ThreadPool;
@@ -93,22 +93,6 @@ fn systems() -> &'static Mutex<Vec<System>> {
     })
 }
 
-/// Pair-pass settings as the simulation builds them for a channel at step `sim.step`.
-fn settings<'a>(table: &'a PairTable, sim: &Simulation, exchange: Option<ExchangeParams>) -> PassSettings<'a> {
-    PassSettings {
-        table,
-        seed: sim.config.seed,
-        stream: Stream::PairNoise,
-        step: sim.step,
-        inv_sqrt_dt: 1.0 / sim.config.dpd.dt.sqrt(),
-        exchange,
-        body_force: [0.0; ParticleKind::COUNT],
-        store_forces: true,
-        exchange_across_x: false,
-        instructions: Instructions::widest(),
-    }
-}
-
 /// One thread: every phase separately and the whole step.
 fn phases(c: &mut Criterion) {
     let pool = pool(1);
@@ -122,27 +106,23 @@ fn phases(c: &mut Criterion) {
         let skin = sys.flow.config.run.neighbour_skin;
         let mut list = PairList::new(&sys.flow.domain, skin);
         let (p, domain) = (&sys.flow.particles, &sys.flow.domain);
+        let silent = sys.flow.pair_model().silent();
         group.bench_function(BenchmarkId::new("neighbour_build", sys.label), |b| {
             pool.install(|| {
                 b.iter(|| {
                     list.invalidate();
-                    list.update(black_box(&p.x), black_box(&p.y), &p.id, &p.kind, domain)
+                    list.update(black_box(&p.x), black_box(&p.y), &p.id, (&p.kind, silent), domain)
                 })
             })
         });
 
-        // Pair forces, without and with substrate exchange.
-        let mobility = Mobility { biofilm_moves: false };
-        for (name, sim, exchange) in [
-            ("pair_forces", &sys.flow, None),
-            ("pair_forces_exchange", &sys.growth, Some(ExchangeParams::new(3.3, 0.0))),
-        ] {
-            let table = PairTable::new(&sim.config.dpd, &sim.config.biofilm, mobility);
-            let s = settings(&table, sim, exchange);
+        // Pair forces, without and with substrate exchange (the simulations' own pair models).
+        for (name, sim) in [("pair_forces", &sys.flow), ("pair_forces_exchange", &sys.growth)] {
+            let (model, s) = (sim.pair_model(), PassSettings::new(sim.config.seed, Stream::PairNoise, sim.step));
             let mut p = sim.particles.clone();
             let (mut vx, mut vy) = (p.vx.clone(), p.vy.clone());
             let mut list = PairList::new(&sim.domain, sim.config.run.neighbour_skin);
-            pool.install(|| list.update(&p.x, &p.y, &p.id, &p.kind, &sim.domain));
+            pool.install(|| list.update(&p.x, &p.y, &p.id, (&p.kind, model.silent()), &sim.domain));
             let mut rate = vec![0.0; p.len()];
             let mut work = Workspace::default();
             group.throughput(Throughput::Elements(p.len() as u64));
@@ -150,7 +130,19 @@ fn phases(c: &mut Criterion) {
                 pool.install(|| {
                     b.iter(|| {
                         let vel = (&mut vx[..], &mut vy[..]);
-                        pair_pass(&list, &sim.domain, &mut p, vel, &s, &mut rate, &mut work, |_, _, _| {}, |(), ()| ())
+                        let (particles, rates, model) =
+                            ((SharedParticles::new(&mut p), EXCHANGED), [&mut rate[..]], (model, &s));
+                        pair_pass(
+                            &list,
+                            &sim.domain,
+                            particles,
+                            vel,
+                            model,
+                            rates,
+                            &mut work,
+                            |_, _, _| {},
+                            |(), ()| (),
+                        )
                     })
                 })
             });
@@ -165,8 +157,8 @@ fn phases(c: &mut Criterion) {
         group.bench_function(BenchmarkId::new("integrate", sys.label), |b| {
             pool.install(|| {
                 b.iter(|| {
-                    predict(&mut p.whole(), (&mut px, &mut py), mobility, dt, lambda);
-                    correct(&mut p.whole(), mobility, dt);
+                    predict(p.whole().core(), (&mut px, &mut py), mobility.kinds(), dt, lambda);
+                    correct(p.whole().core(), mobility.kinds(), dt);
                 })
             })
         });

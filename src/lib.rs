@@ -15,6 +15,7 @@ pub mod continuum;
 pub mod engine;
 pub mod io;
 pub mod model;
+pub mod particles;
 pub mod render;
 pub mod sim;
 pub mod validation;

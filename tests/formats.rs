@@ -5,9 +5,9 @@
 use biofilm_dpd::analysis::fields::FieldAccumulator;
 use biofilm_dpd::config::Config;
 use biofilm_dpd::config::presets::preset;
-use biofilm_dpd::engine::state::{ParticleKind, Particles};
 use biofilm_dpd::io::formats::{self, kind_from_code, kind_from_name, write_outputs};
 use biofilm_dpd::io::provenance::{Manifest, config_hash, write_manifest};
+use biofilm_dpd::particles::{ParticleKind, Particles};
 use biofilm_dpd::sim::Simulation;
 use std::path::{Path, PathBuf};
 

@@ -6,8 +6,8 @@
 
 use biofilm_dpd::config::Config;
 use biofilm_dpd::config::presets::preset;
-use biofilm_dpd::engine::state::ParticleKind;
 use biofilm_dpd::io::provenance::fnv1a64;
+use biofilm_dpd::particles::ParticleKind;
 use biofilm_dpd::sim::Simulation;
 
 /// Steps each system takes (after inoculation, for the growth runs).

@@ -2,7 +2,7 @@
 //! walls included).
 
 use crate::engine::cells::Domain;
-use crate::engine::state::{ParticleKind, Particles};
+use crate::particles::{ParticleKind, Particles};
 
 /// CSV header of a field file.
 pub const HEADER: &str = "ix,iy,x,y,count,density,vx,vy,c_s,c_b,frac_fluid,frac_biofilm,frac_wall";

@@ -7,7 +7,7 @@
 //! particles.
 
 use crate::engine::cells::{CellList, Domain};
-use crate::engine::state::{ParticleKind, Particles};
+use crate::particles::{ParticleKind, Particles};
 use serde::{Deserialize, Serialize};
 
 /// One fragment at one time.

@@ -19,7 +19,7 @@
 
 use crate::analysis::fields::Bin;
 use crate::engine::cells::{CellList, Domain};
-use crate::engine::state::{ParticleKind, Particles};
+use crate::particles::{ParticleKind, Particles};
 
 /// Header of morphology.csv.
 pub const HEADER: &str = "time,biofilm_count,biomass,area,max_height,mean_height,interface_length,compactness,roughness,live_layer,boundary_layer";

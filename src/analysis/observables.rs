@@ -1,7 +1,7 @@
 //! Whole-system observables written to `observables.csv`.
 
 use crate::config::BoxKind;
-use crate::engine::state::ParticleKind;
+use crate::particles::ParticleKind;
 use crate::sim::Simulation;
 
 /// One row of `observables.csv`.

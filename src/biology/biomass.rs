@@ -2,7 +2,7 @@
 
 use crate::engine::cells::{CellList, Domain};
 use crate::engine::rng::{Stream, setup_rng};
-use crate::engine::state::{ParticleKind, Particles};
+use crate::particles::{ParticleKind, Particles};
 use rand::RngExt;
 
 /// Eq. (20), dc_b/dt = c_b [c_s / (k2 + c_s) - k3], over one step with c_s held fixed: the exact

@@ -11,8 +11,8 @@
 use crate::biology::biomass;
 use crate::config::Biofilm;
 use crate::engine::fixed::to_fine;
-use crate::engine::state::ParticleKind;
 use crate::model::exchange::monod_uptake;
+use crate::particles::ParticleKind;
 
 /// Relative margin on the growth bound of [`Reaction::cannot_give`], far above the rounding of
 /// the few operations of [`biomass::grow`] (each exact to 2^-53 relative).

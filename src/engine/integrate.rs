@@ -14,14 +14,14 @@ use std::hint::select_unpredictable;
 
 use multiversion::multiversion;
 
-use crate::engine::state::Chunk;
-use crate::model::dpd::Mobility;
+use crate::engine::state::{Core, Kind, KindSet};
 
-/// First half of a step for the particles of `p`: moves mobile particles, writes the predicted
-/// velocities v~ into `pred` [r_c / time] (slices of the chunk's length) and leaves
-/// v(t) + dt/2 f(t) in the velocity arrays. `dt` [time], `lambda` dimensionless.
+/// First half of a step for the particles of `p`: moves the particles of the kinds that move
+/// (`moves`), writes the predicted velocities v~ into `pred` [r_c / time] (slices of the chunk's
+/// length) and leaves v(t) + dt/2 f(t) in the velocity arrays. `dt` [time], `lambda`
+/// dimensionless.
 #[multiversion(targets("x86_64+avx2"))]
-pub fn predict(p: &mut Chunk, pred: (&mut [f64], &mut [f64]), mobility: Mobility, dt: f64, lambda: f64) {
+pub fn predict<K: Kind>(p: Core<K>, pred: (&mut [f64], &mut [f64]), moves: KindSet, dt: f64, lambda: f64) {
     let (px, py) = pred;
     let n = p.len();
     assert!(px.len() == n && py.len() == n, "predicted velocities for another chunk");
@@ -30,7 +30,7 @@ pub fn predict(p: &mut Chunk, pred: (&mut [f64], &mut [f64]), mobility: Mobility
     // Selects rather than a branch on the kind (which the compiler would otherwise restore),
     // so that the loop vectorises.
     for k in 0..n {
-        let m = mobility.moves(kind[k]);
+        let m = moves.contains(kind[k]);
         let (fx, fy) = (fx[k], fy[k]);
         x[k] = select_unpredictable(m, x[k] + (dt * vx[k] + 0.5 * dt * dt * fx), x[k]);
         y[k] = select_unpredictable(m, y[k] + (dt * vy[k] + 0.5 * dt * dt * fy), y[k]);
@@ -41,15 +41,15 @@ pub fn predict(p: &mut Chunk, pred: (&mut [f64], &mut [f64]), mobility: Mobility
     }
 }
 
-/// Second half of a step: v(t+dt) = [v(t) + dt/2 f(t)] + dt/2 f(t+dt) for the mobile particles
-/// of `p`.
+/// Second half of a step: v(t+dt) = [v(t) + dt/2 f(t)] + dt/2 f(t+dt) for the particles of `p`
+/// of the kinds that move (`moves`).
 #[multiversion(targets("x86_64+avx2"))]
-pub fn correct(p: &mut Chunk, mobility: Mobility, dt: f64) {
+pub fn correct<K: Kind>(p: Core<K>, moves: KindSet, dt: f64) {
     let n = p.len();
     let (vx, vy) = (&mut p.vx[..n], &mut p.vy[..n]);
     let (fx, fy, kind) = (&p.fx[..n], &p.fy[..n], &p.kind[..n]);
     for k in 0..n {
-        let m = mobility.moves(kind[k]);
+        let m = moves.contains(kind[k]);
         vx[k] = select_unpredictable(m, vx[k] + 0.5 * dt * fx[k], vx[k]);
         vy[k] = select_unpredictable(m, vy[k] + 0.5 * dt * fy[k], vy[k]);
     }

@@ -10,4 +10,5 @@ pub mod pass;
 pub mod rng;
 pub mod simd;
 pub mod state;
+pub mod store;
 pub mod team;

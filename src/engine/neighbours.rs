@@ -19,7 +19,7 @@ use std::ops::Range;
 use std::sync::atomic::AtomicUsize;
 
 use crate::engine::cells::{CellList, Domain, min_image};
-use crate::engine::state::{ParticleKind, chunk_len};
+use crate::engine::state::{Kind, KindSet, chunk_len};
 use crate::engine::team::{FromBothEnds, MAX_THREADS};
 
 /// Relative margin on the half-skin displacement limit that absorbs rounding in the displacement
@@ -550,18 +550,32 @@ impl PairList {
     /// Makes the list hold every pair within r_c at positions (`x`, `y`), rebuilding it if it is
     /// stale or the particles have moved too far since the last build (see
     /// [`Self::stale_after`]); returns whether it was rebuilt. The segments are built in
-    /// parallel, one per rayon thread. Wall-wall pairs are left out: walls carry neither force
-    /// nor substrate.
-    pub fn update(&mut self, x: &[f64], y: &[f64], id: &[u32], kind: &[ParticleKind], domain: &Domain) -> bool {
+    /// parallel, one per rayon thread. Pairs of two particles of `silent` kinds (of `kind`) are
+    /// left out: the model says they never interact.
+    pub fn update<K: Kind>(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        id: &[u32],
+        kinds: (&[K], KindSet),
+        domain: &Domain,
+    ) -> bool {
         let stale = self.stale(x, y, domain);
         if stale {
-            self.rebuild(x, y, id, kind, domain);
+            self.rebuild(x, y, id, kinds, domain);
         }
         stale
     }
 
     /// Rebuilds the list at positions (`x`, `y`) unconditionally (see [`Self::update`]).
-    pub fn rebuild(&mut self, x: &[f64], y: &[f64], id: &[u32], kind: &[ParticleKind], domain: &Domain) {
+    pub fn rebuild<K: Kind>(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        id: &[u32],
+        (kind, silent): (&[K], KindSet),
+        domain: &Domain,
+    ) {
         if !std::mem::take(&mut self.cells_current) {
             self.cells.build(x, y);
         }
@@ -589,7 +603,7 @@ impl PairList {
                     sx[q] = x[k];
                     sy[q] = y[k];
                     sid[q] = id[k];
-                    swall[q] = (kind[k] == ParticleKind::Wall) as u32;
+                    swall[q] = silent.contains(kind[k]) as u32;
                 }
                 xr.copy_from_slice(xc);
                 yr.copy_from_slice(yc);
@@ -939,6 +953,13 @@ pub fn listed_pairs_within_cutoff(list: &PairList, x: &[f64], y: &[f64], id: &[u
 mod tests {
     use super::*;
     use crate::engine::cells::{brute_force_pairs, cell_list_pairs};
+
+    /// Kinds in these tests: fluid, and walls, whose pairs with each other are left out.
+    const FLUID: u8 = 0;
+    const WALL: u8 = 2;
+    fn walls() -> KindSet {
+        KindSet::of(|k| k == WALL)
+    }
     use rand::{RngExt, SeedableRng};
 
     fn within_cutoff(list: &PairList, x: &[f64], y: &[f64], id: &[u32], d: &Domain) -> Vec<(u32, u32)> {
@@ -960,11 +981,11 @@ mod tests {
             let mut x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
             let mut y: Vec<f64> = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
             let id: Vec<u32> = (0..n as u32).rev().collect();
-            let kind = vec![ParticleKind::Fluid; n];
+            let kind = vec![FLUID; n];
             let mut list = PairList::new(&d, 0.3);
             let mut rebuilds = 0;
             for _ in 0..40 {
-                if list.update(&x, &y, &id, &kind, &d) {
+                if list.update(&x, &y, &id, (&kind, walls()), &d) {
                     rebuilds += 1;
                 }
                 for s in list.segments() {
@@ -986,13 +1007,13 @@ mod tests {
 
     /// Random points at density 4 in `d` (seeded by `seed`), with ids scrambled from storage
     /// order, and the layer of width 1 above `d.y0` made of walls.
-    fn points_with_walls(d: &Domain, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<u32>, Vec<ParticleKind>) {
+    fn points_with_walls(d: &Domain, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<u32>, Vec<u8>) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let n = (4.0 * d.lx * d.ly) as usize;
         let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
         let y: Vec<f64> = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
         let id: Vec<u32> = (0..n as u32).map(|k| (k * 7919) % n as u32).collect();
-        let kind = y.iter().map(|&y| if y < d.y0 + 1.0 { ParticleKind::Wall } else { ParticleKind::Fluid }).collect();
+        let kind = y.iter().map(|&y| if y < d.y0 + 1.0 { WALL } else { FLUID }).collect();
         (x, y, id, kind)
     }
 
@@ -1010,7 +1031,7 @@ mod tests {
         ] {
             let (x, y, id, kind) = points_with_walls(&d, 5);
             let mut list = PairList::new(&d, 0.3);
-            list.rebuild(&x, &y, &id, &kind, &d);
+            list.rebuild(&x, &y, &id, (&kind, walls()), &d);
             assert!(!list.is_empty());
             for segment in &list.segments {
                 // The segment's home cells listed by the scalar loop, by a worker alone (on
@@ -1038,7 +1059,7 @@ mod tests {
         let d = Domain { lx: 30.3, y0: -1.0, ly: 12.5, periodic_y: false };
         let (x, y, id, kind) = points_with_walls(&d, 13);
         let mut list = PairList::new(&d, 0.3);
-        list.rebuild(&x, &y, &id, &kind, &d);
+        list.rebuild(&x, &y, &id, (&kind, walls()), &d);
         let (cells, sorted) = (&list.cells, &list.sorted);
         let all = 0..cells.cell_count();
         let build = |segment: &mut Segment, taken: &AtomicUsize, from_back: bool| {
@@ -1099,9 +1120,9 @@ mod tests {
         let mut x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
         let mut y: Vec<f64> = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
         let mut id: Vec<u32> = (0..n as u32).map(|k| (k * 7919) % n as u32).collect();
-        let kind = vec![ParticleKind::Fluid; n];
+        let kind = vec![FLUID; n];
         let mut list = PairList::new(&d, 0.3);
-        list.rebuild(&x, &y, &id, &kind, &d);
+        list.rebuild(&x, &y, &id, (&kind, walls()), &d);
         let order = list.sorting_order(&x, &y).to_vec();
         assert_ne!(order, (0..n as u32).collect::<Vec<_>>(), "random points start unsorted");
         let permute = |v: &[f64]| order.iter().map(|&k| v[k as usize]).collect::<Vec<f64>>();
@@ -1109,7 +1130,7 @@ mod tests {
         id = order.iter().map(|&k| id[k as usize]).collect();
         list.storage_sorted();
         assert!(list.stale(&x, &y, &d), "the permuted storage needs a new list");
-        list.rebuild(&x, &y, &id, &kind, &d);
+        list.rebuild(&x, &y, &id, (&kind, walls()), &d);
         assert_eq!(list.sorted.x, x);
         assert_eq!(within_cutoff(&list, &x, &y, &id, &d), brute_force_pairs(&x, &y, &id, &d));
     }
@@ -1129,10 +1150,10 @@ mod tests {
         let x: Vec<f64> = (0..160).map(|_| rng.random::<f64>() * d.lx).collect();
         let y: Vec<f64> = (0..160).map(|_| rng.random::<f64>() * d.ly).collect();
         let id: Vec<u32> = (0..160).collect();
-        let kind = vec![ParticleKind::Fluid; 160];
+        let kind = vec![FLUID; 160];
         let mut list = PairList::new(&d, 0.0);
-        assert!(list.update(&x, &y, &id, &kind, &d));
-        assert!(list.update(&x, &y, &id, &kind, &d));
+        assert!(list.update(&x, &y, &id, (&kind, walls()), &d));
+        assert!(list.update(&x, &y, &id, (&kind, walls()), &d));
         let mut cells = CellList::new(&d);
         cells.build(&x, &y);
         assert_eq!(within_cutoff(&list, &x, &y, &id, &d), cell_list_pairs(&cells, &x, &y, &id, &d));
@@ -1201,7 +1222,7 @@ mod tests {
         }
         let id: Vec<u32> = (0..x.len() as u32).collect();
         let mut list = PairList::new(&d, 0.3);
-        assert!(list.update(&x, &y, &id, &vec![ParticleKind::Fluid; x.len()], &d));
+        assert!(list.update(&x, &y, &id, (&vec![FLUID; x.len()], walls()), &d));
         let skin = list.skin();
         let displaced = |far: Option<(usize, f64)>| {
             let (mut x, mut y) = (x.clone(), y.clone());
@@ -1242,12 +1263,12 @@ mod tests {
         let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
         let y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.ly).collect();
         let id: Vec<u32> = (0..n as u32).collect();
-        let kind = vec![ParticleKind::Fluid; n];
+        let kind = vec![FLUID; n];
         let decide = |threads: usize, moved: &[usize]| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
             pool.install(|| {
                 let mut list = PairList::new(&d, 0.3);
-                assert!(list.update(&x, &y, &id, &kind, &d));
+                assert!(list.update(&x, &y, &id, (&kind, walls()), &d));
                 let (mut x, y) = (x.clone(), y.clone());
                 // Opposite displacements of 0.18, so that the box's centre stays at 0 and the
                 // particles that have not moved stay within skin / 2 of it.
@@ -1284,7 +1305,7 @@ mod tests {
             let (a, b, middle) = (4.0 * width - 0.01, 5.0 * width + 0.01, 5.5 * width);
             let (mut x, mut y) = if along_x { ([a, b], [middle; 2]) } else { ([middle; 2], [a, b]) };
             list.invalidate();
-            assert!(list.update(&x, &y, &id, &[ParticleKind::Fluid; 2], &d));
+            assert!(list.update(&x, &y, &id, (&[FLUID; 2], walls()), &d));
             assert!(list.is_empty(), "not within r_c + skin");
             let closing = if along_x { &mut x } else { &mut y };
             (closing[0], closing[1]) = (closing[0] + 0.19, closing[1] - 0.19);
@@ -1304,7 +1325,7 @@ mod tests {
         let (mut x, y) = ([2.5 * width, 2.5 * width + 4.1], [10.0; 2]);
         assert_eq!(list.cells.cell_index(x[1], y[1]) - list.cells.cell_index(x[0], y[0]), 3);
         let id = [0, 1];
-        assert!(list.update(&x, &y, &id, &[ParticleKind::Fluid; 2], &d));
+        assert!(list.update(&x, &y, &id, (&[FLUID; 2], walls()), &d));
         x[0] += 3.2;
         assert_eq!(brute_force_pairs(&x, &y, &id, &d), vec![(0, 1)]);
         assert!(list.stale(&x, &y, &d));
@@ -1321,7 +1342,7 @@ mod tests {
         let mut x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
         let mut y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.ly).collect();
         let id: Vec<u32> = (0..n as u32).collect();
-        let kind = vec![ParticleKind::Fluid; n];
+        let kind = vec![FLUID; n];
         let mut list = PairList::new(&d, 0.3);
         let (mut rebuilds, mut beyond_half_skin) = (0, 0);
         for _ in 0..60 {
@@ -1330,7 +1351,7 @@ mod tests {
                 count_beyond(&x, &y, &list.x_ref, &list.y_ref, centre, 0.25 * list.skin() * list.skin(), &d) > 0
             };
             beyond_half_skin += half_skin_alone as usize;
-            if list.update(&x, &y, &id, &kind, &d) {
+            if list.update(&x, &y, &id, (&kind, walls()), &d) {
                 rebuilds += 1;
             }
             assert_eq!(within_cutoff(&list, &x, &y, &id, &d), brute_force_pairs(&x, &y, &id, &d));

@@ -7,7 +7,7 @@
 
 use crate::analysis::fragments::FragmentTracker;
 use crate::config::{Config, ConfigError};
-use crate::engine::state::{ParticleKind, Particles};
+use crate::particles::{ParticleKind, Particles};
 use crate::sim::{Budget, Simulation};
 use serde::{Deserialize, Serialize};
 

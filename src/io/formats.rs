@@ -30,8 +30,8 @@
 
 use crate::analysis::fields::FieldAccumulator;
 use crate::engine::cells::Domain;
-use crate::engine::state::{ParticleKind, Particles};
 use crate::io::output::write_atomic;
+use crate::particles::{ParticleKind, Particles};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 

@@ -1,6 +1,6 @@
 //! Files: atomic writes and the particle snapshot format.
 
-use crate::engine::state::Particles;
+use crate::particles::Particles;
 use std::io::Write;
 use std::path::Path;
 
@@ -45,7 +45,7 @@ pub fn particles_csv(p: &Particles) -> String {
 
 /// Reads a particle snapshot written by [`particles_csv`] as views for rendering.
 pub fn read_particles(path: &Path) -> Result<Vec<crate::render::ParticleView>, String> {
-    use crate::engine::state::ParticleKind;
+    use crate::particles::ParticleKind;
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let bad = |line: usize| format!("{}: malformed line {line}", path.display());
     text.lines()

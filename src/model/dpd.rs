@@ -5,8 +5,9 @@
 //! W^R(r) = 1 - r, W^D(r) = (W^R)^2 = (1 - r)^2 for r < 1 (the paper's standard choice).
 
 use crate::config::{Biofilm, Dpd};
-use crate::engine::state::ParticleKind;
+use crate::engine::state::KindSet;
 use crate::model::bonds::Bond;
+use crate::particles::ParticleKind;
 
 /// Scalar parts of one pair force along e_ij [energy / r_c]; the force on i is
 /// (conservative + dissipative + random) e_ij and the force on j its negative (Newton's third law).
@@ -65,6 +66,11 @@ impl Mobility {
     #[inline(always)]
     pub fn moves(&self, kind: ParticleKind) -> bool {
         (kind == ParticleKind::Fluid) | (self.biofilm_moves & (kind == ParticleKind::Biofilm))
+    }
+
+    /// The kinds that move, as the integrator takes them.
+    pub fn kinds(&self) -> KindSet {
+        KindSet::of(|k| ParticleKind::from_index(k).is_some_and(|kind| self.moves(kind)))
     }
 }
 

@@ -4,4 +4,5 @@
 pub mod bonds;
 pub mod dpd;
 pub mod exchange;
+pub mod paper;
 pub mod walls;

@@ -13,8 +13,8 @@ use multiversion::multiversion;
 
 use crate::config::WallRule;
 use crate::engine::fixed::to_fine;
-use crate::engine::state::{Chunk, ParticleKind};
 use crate::model::dpd::Mobility;
+use crate::particles::{Chunk, ParticleKind};
 
 /// Where the channel's wall surfaces are, or none for a periodic box.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-pub use crate::engine::state::ParticleKind as Kind;
+pub use crate::particles::ParticleKind as Kind;
 
 /// One particle as drawn: position in `r_c`, phase and biomass density `c_b` (any
 /// non-negative unit; [`render_biomass`] scales colours to the frame's maximum).

@@ -10,16 +10,17 @@ use crate::engine::cells::{CellList, Domain, brute_force_pairs};
 use crate::engine::fixed::from_fine;
 use crate::engine::integrate;
 use crate::engine::neighbours::{Drift, PairList, listed_pairs_within_cutoff};
-use crate::engine::pass::{PassSettings, Workspace, brute_force_pair_terms, pair_pass};
+use crate::engine::pass::PairModel;
+use crate::engine::pass::{PassSettings, Workspace, pair_pass};
 use crate::engine::rng::{Stream, setup_rng};
 use crate::engine::simd::Instructions;
-use crate::engine::state::{
-    Chunk, PIECE, ParticleKind, Particles, PermuteScratch, apply_permutation, chunk_len, claim_for_writing,
-};
+use crate::engine::state::{PIECE, apply_permutation, chunk_len, claim_for_writing};
 use crate::engine::team;
 use crate::model::dpd::{Mobility, PairTable};
 use crate::model::exchange::ExchangeParams;
+use crate::model::paper::{EXCHANGED, PaperModel, paper_reference};
 use crate::model::walls::{Inlet, Walls, apply_boundaries};
+use crate::particles::{Chunk, ParticleKind, Particles, PermuteScratch, SharedParticles};
 use rand::RngExt;
 use rand_distr::{Distribution, Normal};
 
@@ -93,6 +94,8 @@ pub struct Simulation {
     cells_current: bool,
     pairs: PairList,
     table: PairTable,
+    /// The pair model of the pass, from `table` and `exchange`.
+    model: PaperModel,
     mobility: Mobility,
     walls: Option<Walls>,
     inlet: Option<Inlet>,
@@ -167,6 +170,9 @@ impl Simulation {
         let mobility = Mobility { biofilm_moves: config.biofilm.deformable };
         let n = particles.len();
         let channel = config.geometry.kind == BoxKind::Channel;
+        let table = PairTable::new(&config.dpd, &config.biofilm, mobility);
+        let exchange =
+            config.substrate.enabled.then(|| ExchangeParams::new(config.substrate.lambda_ff, config.substrate.alpha));
         Simulation {
             config: config.clone(),
             particles,
@@ -178,15 +184,13 @@ impl Simulation {
             cells: CellList::new(&domain),
             cells_current: false,
             pairs: PairList::new(&domain, config.run.neighbour_skin),
-            table: PairTable::new(&config.dpd, &config.biofilm, mobility),
+            table,
+            model: PaperModel::new(&table, exchange, exchange_across_x(config), config.dpd.dt),
             mobility,
             walls: channel.then_some(Walls { width: config.geometry.width, rule: config.geometry.wall_rule }),
             inlet: (channel && config.substrate.enabled)
                 .then_some(Inlet { concentration: config.substrate.inlet_concentration }),
-            exchange: config
-                .substrate
-                .enabled
-                .then(|| ExchangeParams::new(config.substrate.lambda_ff, config.substrate.alpha)),
+            exchange,
             noise_stream,
             work: Workspace::default(),
             pred_vx: vec![0.0; n],
@@ -249,9 +253,19 @@ impl Simulation {
         self.mobility
     }
 
+    /// The pair model of the pair pass.
+    pub fn pair_model(&self) -> &PaperModel {
+        &self.model
+    }
+
     /// The Verlet pair list of the pair pass.
     pub fn pair_list(&self) -> &PairList {
         &self.pairs
+    }
+
+    /// The pair-pass settings of the current step: its noise, no constant force, forces stored.
+    fn pass_settings(&self) -> PassSettings {
+        PassSettings::new(self.config.seed, self.noise_stream, self.step)
     }
 
     /// A cell list (width r_c) of the current positions: the one spreading last built, if it
@@ -314,22 +328,34 @@ impl Simulation {
         }
         let p = &self.particles;
         if stale {
-            self.pairs.rebuild(&p.x, &p.y, &p.id, &p.kind, &self.domain);
+            self.pairs.rebuild(&p.x, &p.y, &p.id, (&p.kind, self.model.silent()), &self.domain);
         }
-        let mut settings = settings_for(&self.table, &self.config, self.noise_stream, self.step, self.exchange);
+        let mut settings = self.pass_settings();
         // The body force drives the fluid; moving biofilm gets `biofilm_force` (0 in runs).
-        settings.body_force[ParticleKind::Fluid as usize] = self.config.dpd.body_force;
+        settings.kind_force[ParticleKind::Fluid as usize][0] = self.config.dpd.body_force;
         settings.store_forces = store_forces;
         if self.mobility.biofilm_moves {
-            settings.body_force[ParticleKind::Biofilm as usize] = self.biofilm_force;
+            settings.kind_force[ParticleKind::Biofilm as usize][0] = self.biofilm_force;
         }
         let (walls, inlet) = (self.walls.as_ref(), self.inlet.as_ref());
         let mover = Mover::new(&self.pairs, &self.domain, walls, inlet, self.mobility, &self.config.dpd);
         let vel = (&mut self.pred_vx[..], &mut self.pred_vy[..]);
         let (p, rate, work) = (&mut self.particles, &mut self.rate, &mut self.work);
-        let finish =
-            |c: &mut Chunk, predicted: (&mut [f64], &mut [f64]), rate: &[f64]| finish(c, predicted, rate, &mover);
-        pair_pass(&self.pairs, &self.domain, p, vel, &settings, rate, work, finish, combine)
+        let finish = |c: &mut Chunk, predicted: (&mut [f64], &mut [f64]), [rate]: [&[f64]; 1]| {
+            finish(c, predicted, rate, &mover)
+        };
+        let model = (&self.model, &settings);
+        pair_pass(
+            &self.pairs,
+            &self.domain,
+            (SharedParticles::new(p), EXCHANGED),
+            vel,
+            model,
+            [rate],
+            work,
+            finish,
+            combine,
+        )
     }
 
     /// [`Self::compute_forces`] with nothing after the sums.
@@ -341,26 +367,30 @@ impl Simulation {
     /// ago) in the instruction set `instructions` against the brute-force all-pairs reference at
     /// the current state ([`ReferenceCheck`]).
     pub fn reference_check(&self, instructions: Instructions) -> ReferenceCheck {
-        let mut settings = settings_for(&self.table, &self.config, self.noise_stream, self.step, self.exchange);
-        settings.instructions = instructions;
-        let pass = |settings: &PassSettings| {
+        let settings = PassSettings { instructions, ..self.pass_settings() };
+        let pass = |model: &PaperModel| {
             let mut p = self.particles.clone();
             let mut rate = vec![0.0; p.len()];
             let (mut vx, mut vy) = (self.pred_vx.clone(), self.pred_vy.clone());
             let (vel, work) = ((&mut vx[..], &mut vy[..]), &mut Workspace::default());
-            pair_pass(&self.pairs, &self.domain, &mut p, vel, settings, &mut rate, work, |_, _, _| {}, |(), ()| ());
+            let (pairs, domain, model) = (&self.pairs, &self.domain, (model, &settings));
+            let shared = (SharedParticles::new(&mut p), EXCHANGED);
+            pair_pass(pairs, domain, shared, vel, model, [&mut rate], work, |_, _, _| {}, |(), ()| ());
             (p.fx, p.fy, rate)
         };
-        let (fx, fy, rate) = pass(&settings);
+        let (fx, fy, rate) = pass(&self.model);
         let p = &self.particles;
-        let brute = brute_force_pair_terms(&self.domain, p, (&self.pred_vx, &self.pred_vy), &settings);
+        let c = &self.config;
+        let (vel, noise) = ((&self.pred_vx[..], &self.pred_vy[..]), (c.seed, self.noise_stream, self.step));
+        let across = exchange_across_x(c);
+        let brute = paper_reference(&self.domain, p, vel, &self.table, self.exchange, across, noise, c.dpd.dt);
         let largest = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         let force_difference = largest(&fx, &brute.fx).max(largest(&fy, &brute.fy));
         let rate_difference = largest(&rate, &brute.rate);
         let bond_scale = brute.bond_fx.iter().chain(&brute.bond_fy).fold(0.0, |m: f64, f| m.max(f.abs()));
         // The pass's bond forces: its forces less those of the same pass without bonds.
-        let without = self.table.without_bonds();
-        let (free_x, free_y, _) = pass(&PassSettings { table: &without, ..settings });
+        let without = PaperModel::new(&self.table.without_bonds(), self.exchange, across, c.dpd.dt);
+        let (free_x, free_y, _) = pass(&without);
         let bonds = |f: &[f64], free: &[f64]| f.iter().zip(free).map(|(f, g)| f - g).collect::<Vec<_>>();
         let bond_difference =
             largest(&bonds(&fx, &free_x), &brute.bond_fx).max(largest(&bonds(&fy, &free_y), &brute.bond_fy));
@@ -549,7 +579,7 @@ impl Simulation {
             drift,
             !fuse,
             |c, predicted, rate, mover| {
-                integrate::correct(c, mover.mobility, mover.dt);
+                integrate::correct(c.core(), mover.mobility.kinds(), mover.dt);
                 // The health test sees c_s and c_b as the step found them.
                 let failure = step_failure(c, &limits, step);
                 let reacted = reaction.map_or_else(Reacted::default, |r| r.react(c.kind, rate, c.c_s, c.c_b));
@@ -679,27 +709,10 @@ fn domain_of(config: &Config) -> Domain {
     }
 }
 
-/// Pair-pass settings for step `step`. Substrate crosses the periodic x boundary only in a
-/// periodic box; in a channel that boundary is the inlet/outlet plane.
-fn settings_for<'a>(
-    table: &'a PairTable,
-    config: &Config,
-    stream: Stream,
-    step: u64,
-    exchange: Option<ExchangeParams>,
-) -> PassSettings<'a> {
-    PassSettings {
-        table,
-        seed: config.seed,
-        stream,
-        step,
-        inv_sqrt_dt: 1.0 / config.dpd.dt.sqrt(),
-        exchange,
-        body_force: [0.0; ParticleKind::COUNT],
-        store_forces: true,
-        exchange_across_x: config.geometry.kind == BoxKind::Periodic,
-        instructions: Instructions::widest(),
-    }
+/// Whether substrate crosses the periodic x boundary: only in a periodic box; in a channel that
+/// boundary is the inlet/outlet plane.
+fn exchange_across_x(config: &Config) -> bool {
+    config.geometry.kind == BoxKind::Periodic
 }
 
 /// Fluid at density rho in an lx x ly periodic box: positions uniform at random, then relaxed
@@ -773,7 +786,7 @@ impl<'a> Mover<'a> {
     /// positions and predicted velocities (Groot-Warren); periodic wrap, inlet and wall
     /// reflection; the displacements since the pair-list build.
     fn move_piece(&self, c: &mut Chunk, (px, py): (&mut [f64], &mut [f64])) -> Moved {
-        integrate::predict(c, (&mut *px, &mut *py), self.mobility, self.dt, self.lambda);
+        integrate::predict(c.core(), (&mut *px, &mut *py), self.mobility.kinds(), self.dt, self.lambda);
         let (lx, ly) = (self.domain.lx, self.domain.ly);
         let inflow = apply_boundaries(c, (px, py), self.mobility, lx, ly, self.walls, self.inlet);
         Moved { inflow, drift: self.pairs.drift(c.x, c.y, c.offset, self.domain) }
@@ -1112,12 +1125,13 @@ mod tests {
                 p.c_s[k] = (0.3 * p.x[k]).sin().abs();
             }
             let pass = |instructions| {
-                let mut settings = settings_for(&sim.table, &sim.config, sim.noise_stream, sim.step, sim.exchange);
-                settings.instructions = instructions;
+                let settings = PassSettings { instructions, ..sim.pass_settings() };
                 let (mut p, mut rate) = (sim.particles.clone(), vec![0.0; sim.particles.len()]);
                 let (mut vx, mut vy) = (sim.pred_vx.clone(), sim.pred_vy.clone());
                 let (vel, work) = ((&mut vx[..], &mut vy[..]), &mut Workspace::default());
-                pair_pass(&sim.pairs, &sim.domain, &mut p, vel, &settings, &mut rate, work, |_, _, _| {}, |(), ()| ());
+                let (pairs, domain, model) = (&sim.pairs, &sim.domain, (&sim.model, &settings));
+                let shared = (SharedParticles::new(&mut p), EXCHANGED);
+                pair_pass(pairs, domain, shared, vel, model, [&mut rate], work, |_, _, _| {}, |(), ()| ());
                 let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<u64>>();
                 (bits(&p.fx), bits(&p.fy), bits(&rate))
             };

@@ -299,7 +299,7 @@ fn determinism(size: &toml::Table) -> Result<Vec<Measurement>, String> {
 /// one with a bonded, moving slab (fig7); c_s varies in space so that pairs exchange substrate.
 fn neighbours(size: &toml::Table) -> Result<Vec<Measurement>, String> {
     use crate::engine::simd::Instructions;
-    use crate::engine::state::ParticleKind;
+    use crate::particles::ParticleKind;
     let (mut worst_force, mut worst_rate, mut worst_bond, mut bond_scale, mut missing) =
         (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0);
     for k in 0..param(size, "configurations")? as u64 {
@@ -347,7 +347,7 @@ fn neighbours(size: &toml::Table) -> Result<Vec<Measurement>, String> {
 /// (lambda / 2N) sum over carrier pairs of W(r) r^2: the frozen-particle diffusivity
 /// (lambda rho / 4) Int g(r) W(r) r^2 d^2r with the configuration's own g(r) [r_c^2 / time].
 fn pair_sum_diffusivity(sim: &Simulation, lambda: f64) -> f64 {
-    use crate::engine::state::ParticleKind;
+    use crate::particles::ParticleKind;
     let p = &sim.particles;
     let mut sum = 0.0;
     let cells = sim.cells();
@@ -547,14 +547,13 @@ fn monod(size: &toml::Table) -> Result<Vec<Measurement>, String> {
             let exact = c_b0 * (rate * t).exp();
             let p = &sim.particles;
             for i in 0..p.len() {
-                if p.kind[i] == crate::engine::state::ParticleKind::Biofilm {
+                if p.kind[i] == crate::particles::ParticleKind::Biofilm {
                     worst = worst.max((p.c_b[i] / exact - 1.0).abs());
                 }
             }
         }
         let p = &sim.particles;
-        let i =
-            p.kind.iter().position(|&k| k == crate::engine::state::ParticleKind::Biofilm).ok_or("no biofilm placed")?;
+        let i = p.kind.iter().position(|&k| k == crate::particles::ParticleKind::Biofilm).ok_or("no biofilm placed")?;
         out.push(measured(id, (p.c_b[i] / c_b0).ln() / time - rate, 0.0));
         if id == "rate_saturated" {
             out.push(measured("trajectory_error", worst, 0.0));
@@ -566,7 +565,7 @@ fn monod(size: &toml::Table) -> Result<Vec<Measurement>, String> {
 
 /// Steady substrate in a flat biofilm slab fed at its surface with c_s = 1.
 fn penetration(size: &toml::Table) -> Result<Vec<Measurement>, String> {
-    use crate::engine::state::ParticleKind;
+    use crate::particles::ParticleKind;
     let mut c = preset("fig2").expect("preset exists");
     c.geometry.length = param(size, "length")?;
     c.geometry.width = param(size, "width")?;
@@ -689,7 +688,7 @@ fn slab_solution(d: f64, k2: f64, k4: f64, h: f64, n: usize) -> Vec<f64> {
 
 /// Substrate and biomass budgets close to round-off at every step.
 fn budgets(size: &toml::Table) -> Result<Vec<Measurement>, String> {
-    use crate::engine::state::ParticleKind;
+    use crate::particles::ParticleKind;
     let steps = param(size, "steps")? as u64;
     // (a) No reaction, fluctuating exchange on: total substrate constant.
     let mut c = equilibrium_box(size)?;
@@ -742,7 +741,7 @@ const SHEAR_SAMPLE: f64 = 0.5;
 /// every [`SHEAR_SAMPLE`] over `pre` (no load), `load` (force `force` [energy / r_c] along x on
 /// every biofilm particle) and `release` (no load); and the biofilm number density [1 / r_c^2].
 fn shear_cycle(size: &toml::Table, s_bb: f64, force: f64, seed: u64) -> Result<(Vec<f64>, f64), String> {
-    use crate::engine::state::ParticleKind;
+    use crate::particles::ParticleKind;
     let mut c = preset("poiseuille").expect("preset exists");
     c.seed = seed;
     c.geometry.length = param(size, "length")?;

@@ -10,7 +10,7 @@ use crate::continuum::{
     BinGrid, BinRow, CellKind, ContinuumParams, D_MEASURED, FlowField, Grid, Mask, NU_MEASURED, bin_fields,
     semicircle_mound, solve_flow, solve_substrate_steady, verify,
 };
-use crate::engine::state::ParticleKind;
+use crate::particles::ParticleKind;
 use crate::sim::Simulation;
 
 fn extra(check: &verify::Check, name: &str) -> f64 {
