@@ -10,9 +10,14 @@ use crate::config::{Config, ConfigError};
 use crate::particles::{ParticleKind, Particles};
 use crate::sim::{Budget, Simulation};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
-/// Version of the checkpoint format.
-const FORMAT: u32 = 1;
+/// Version of the checkpoint format written: 2, the particle arrays keyed by field name.
+/// Format 1 (the eight arrays x, y, vx, vy, fx, fy, c_s, c_b in that order) is still read.
+const FORMAT: u32 = 2;
+
+/// The arrays of format 1, in their order.
+const FORMAT_1_ARRAYS: [&str; 8] = ["x", "y", "vx", "vy", "fx", "fy", "c_s", "c_b"];
 
 /// A serialisable snapshot of a run.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -31,8 +36,13 @@ pub struct Checkpoint {
     pub id: Vec<u32>,
     /// Particle kinds (0 fluid, 1 biofilm, 2 wall).
     pub kind: Vec<u8>,
-    /// Bits of x, y, vx, vy, fx, fy, c_s, c_b, each in storage order.
-    pub arrays: [Vec<u64>; 8],
+    /// Bits of every f64 field of the particles ([`Particles::FLOAT_FIELDS`]), by name, each in
+    /// storage order.
+    #[serde(default)]
+    pub fields: BTreeMap<String, Vec<u64>>,
+    /// Format 1 only: bits of x, y, vx, vy, fx, fy, c_s, c_b, each in storage order.
+    #[serde(default, skip_serializing)]
+    pub arrays: Option<[Vec<u64>; 8]>,
     /// Rows of observables.csv written so far (without header).
     pub observables: Vec<String>,
     /// Fragment tracking (deformable biofilm): rows written and attachment state.
@@ -45,10 +55,6 @@ pub struct Checkpoint {
 
 fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
-}
-
-fn floats(v: &[u64]) -> Vec<f64> {
-    v.iter().map(|&b| f64::from_bits(b)).collect()
 }
 
 impl Checkpoint {
@@ -76,16 +82,8 @@ impl Checkpoint {
             .map(f64::to_bits),
             id: p.id.clone(),
             kind: p.kind.iter().map(|&k| k as u8).collect(),
-            arrays: [
-                bits(&p.x),
-                bits(&p.y),
-                bits(&p.vx),
-                bits(&p.vy),
-                bits(&p.fx),
-                bits(&p.fy),
-                bits(&p.c_s),
-                bits(&p.c_b),
-            ],
+            fields: p.float_fields().into_iter().map(|(name, v)| (name.to_string(), bits(v))).collect(),
+            arrays: None,
             observables,
             fragments,
             morphology,
@@ -95,9 +93,16 @@ impl Checkpoint {
     /// The simulation this checkpoint holds, with `config` (which must equal the stored one in
     /// everything but `run.duration` and `output`).
     pub fn restore(&self, config: &Config) -> Result<Simulation, ConfigError> {
-        if self.format != FORMAT {
-            return Err(ConfigError(format!("checkpoint format {} is not supported; allowed: {FORMAT}", self.format)));
-        }
+        let fields = match (self.format, &self.arrays) {
+            (FORMAT, _) => self.fields.clone(),
+            (1, Some(arrays)) => FORMAT_1_ARRAYS.iter().map(|n| n.to_string()).zip(arrays.iter().cloned()).collect(),
+            _ => {
+                return Err(ConfigError(format!(
+                    "checkpoint format {} is not supported; allowed: 1, {FORMAT}",
+                    self.format
+                )));
+            }
+        };
         let stored = Config::from_toml(&self.config, "checkpoint")?;
         let mut same = config.clone();
         same.run.duration = stored.run.duration;
@@ -108,32 +113,30 @@ impl Checkpoint {
             ));
         }
         let n = self.id.len();
-        if self.kind.len() != n || self.arrays.iter().any(|a| a.len() != n) {
-            return Err(ConfigError("invalid checkpoint: arrays of different lengths".into()));
-        }
         let kind = self
             .kind
             .iter()
-            .map(|&k| match k {
-                0 => Ok(ParticleKind::Fluid),
-                1 => Ok(ParticleKind::Biofilm),
-                2 => Ok(ParticleKind::Wall),
-                _ => Err(ConfigError(format!("invalid checkpoint: particle kind {k}; allowed: 0, 1, 2"))),
+            .map(|&k| {
+                ParticleKind::from_index(k)
+                    .ok_or_else(|| ConfigError(format!("invalid checkpoint: particle kind {k}; allowed: 0, 1, 2")))
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let a = &self.arrays;
-        let particles = Particles {
-            id: self.id.clone(),
-            kind,
-            x: floats(&a[0]),
-            y: floats(&a[1]),
-            vx: floats(&a[2]),
-            vy: floats(&a[3]),
-            fx: floats(&a[4]),
-            fy: floats(&a[5]),
-            c_s: floats(&a[6]),
-            c_b: floats(&a[7]),
-        };
+        let mut particles = Particles { id: self.id.clone(), kind, ..Particles::default() };
+        for (name, values) in particles.float_fields_mut() {
+            let stored = fields
+                .get(name)
+                .ok_or_else(|| ConfigError(format!("invalid checkpoint: no particle field {name:?}")))?;
+            *values = stored.iter().map(|&b| f64::from_bits(b)).collect();
+        }
+        if let Some(extra) = fields.keys().find(|k| !Particles::FLOAT_FIELDS.contains(&k.as_str())) {
+            return Err(ConfigError(format!(
+                "invalid checkpoint: unknown particle field {extra:?}; allowed: {}",
+                Particles::FLOAT_FIELDS.join(", ")
+            )));
+        }
+        if particles.kind.len() != n || particles.float_fields().iter().any(|(_, v)| v.len() != n) {
+            return Err(ConfigError("invalid checkpoint: arrays of different lengths".into()));
+        }
         let [inflow, consumed, clamped, discarded, grown] = self.budget.map(f64::from_bits);
         let budget = Budget {
             substrate_inflow: inflow,
@@ -143,5 +146,44 @@ impl Checkpoint {
             biomass_grown: grown,
         };
         Ok(Simulation::resume(config, particles, self.step, budget, self.inoculated))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::presets::preset;
+
+    /// A small fig2 channel a few steps in.
+    fn small_sim() -> Simulation {
+        let mut c = preset("fig2").expect("preset");
+        (c.geometry.length, c.geometry.width, c.geometry.wall_relaxation) = (8.0, 4.0, 0.0);
+        let mut sim = Simulation::new(&c).expect("simulation");
+        sim.advance_by(3);
+        sim
+    }
+
+    /// A checkpoint restores every field bit for bit, through JSON; one of format 1 (the eight
+    /// arrays in order) restores the same state; a missing or unknown field is named.
+    #[test]
+    fn fields_by_name_and_the_old_format_restore_the_state() {
+        let sim = small_sim();
+        let c = Checkpoint::of(&sim, Vec::new(), FragmentTracker::default(), Vec::new());
+        let json = serde_json::to_string(&c).expect("json");
+        let back: Checkpoint = serde_json::from_str(&json).expect("read");
+        assert_eq!(back.restore(&sim.config).expect("restore").particles, sim.particles);
+        let mut old = back.clone();
+        old.format = 1;
+        old.arrays = Some(FORMAT_1_ARRAYS.map(|n| back.fields[n].clone()));
+        old.fields.clear();
+        assert_eq!(old.restore(&sim.config).expect("format 1").particles, sim.particles);
+        let mut missing = back.clone();
+        missing.fields.remove("c_b");
+        let e = missing.restore(&sim.config).err().expect("refused");
+        assert!(e.0.contains("no particle field \"c_b\""), "{e}");
+        let mut unknown = back;
+        unknown.fields.insert("c_q".into(), vec![0; sim.particles.len()]);
+        let e = unknown.restore(&sim.config).err().expect("refused");
+        assert!(e.0.contains("unknown particle field \"c_q\""), "{e}");
     }
 }

@@ -31,12 +31,16 @@
 use crate::analysis::fields::FieldAccumulator;
 use crate::engine::cells::Domain;
 use crate::io::output::write_atomic;
-use crate::particles::{ParticleKind, Particles};
+use crate::particles::{ParticleKind, Particles, SCALARS};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// Properties of the extended XYZ rows, for OVITO.
-pub const XYZ_PROPERTIES: &str = "id:I:1:species:S:1:pos:R:3:velo:R:3:c_s:R:1:c_b:R:1";
+/// Properties of the extended XYZ rows, for OVITO: id, species, position, velocity, then every
+/// carried scalar of the field list.
+pub fn xyz_properties() -> String {
+    let scalars: String = SCALARS.iter().map(|s| format!(":{s}:R:1")).collect();
+    format!("id:I:1:species:S:1:pos:R:3:velo:R:3{scalars}")
+}
 
 /// File name of an output step's VTK file with extension `ext` (`vtu` or `vti`), e.g.
 /// `000000200.vtu`, matching the CSV names of [`crate::app::run::step_file`].
@@ -102,7 +106,8 @@ fn ints<T: std::fmt::Display>(values: impl Iterator<Item = T>, per_line: usize) 
 }
 
 /// The particles as a VTK XML UnstructuredGrid (`.vtu`, ASCII) at `time`: one vertex cell per
-/// particle at (x, y, 0), in id order, with point data `id`, `kind`, `velocity`, `c_s`, `c_b`.
+/// particle at (x, y, 0), in id order, with point data `id`, `kind`, `velocity` and every carried
+/// scalar of the field list (`c_s`, `c_b`).
 pub fn vtu_string(p: &Particles, time: f64) -> String {
     let order = p.slots_by_id();
     let n = p.len();
@@ -124,8 +129,9 @@ pub fn vtu_string(p: &Particles, time: f64) -> String {
         3,
         &floats(order.iter().flat_map(|&k| [p.vx[k], p.vy[k], 0.0]), 3),
     );
-    data_array(&mut out, "Float64", Some("c_s"), 1, &floats(order.iter().map(|&k| p.c_s[k]), 4));
-    data_array(&mut out, "Float64", Some("c_b"), 1, &floats(order.iter().map(|&k| p.c_b[k]), 4));
+    for (c, &name) in SCALARS.iter().enumerate() {
+        data_array(&mut out, "Float64", Some(name), 1, &floats(order.iter().map(|&k| p.scalar(c)[k]), 4));
+    }
     out.push_str("</PointData>\n<Points>\n");
     data_array(&mut out, "Float64", Some("Points"), 3, &floats(order.iter().flat_map(|&k| [p.x[k], p.y[k], 0.0]), 3));
     out.push_str("</Points>\n<Cells>\n");
@@ -185,33 +191,28 @@ pub fn pvd_string(entries: &[(f64, String)]) -> String {
 
 /// One extended-XYZ frame of the particles at `time` (step `step`) in id order: the count line,
 /// the comment line (lattice and origin from `domain`, `pbc` from its periodicity), then one row
-/// `id species x y 0 vx vy 0 c_s c_b` per particle.
+/// `id species x y 0 vx vy 0` and the carried scalars (`c_s c_b`) per particle.
 pub fn xyz_frame(p: &Particles, domain: &Domain, step: u64, time: f64) -> String {
     let mut out = String::with_capacity(p.len() * 150 + 256);
     writeln!(out, "{}", p.len()).expect("write to String");
     writeln!(
         out,
-        "Lattice=\"{} 0 0 0 {} 0 0 0 1\" Origin=\"0 {} 0\" Properties={XYZ_PROPERTIES} Time={time} Step={step} pbc=\"T {} F\"",
+        "Lattice=\"{} 0 0 0 {} 0 0 0 1\" Origin=\"0 {} 0\" Properties={} Time={time} Step={step} pbc=\"T {} F\"",
         domain.lx,
         domain.ly,
         domain.y0,
+        xyz_properties(),
         if domain.periodic_y { "T" } else { "F" }
     )
     .expect("write to String");
     for &k in &p.slots_by_id() {
-        writeln!(
-            out,
-            "{} {} {:e} {:e} 0e0 {:e} {:e} 0e0 {:e} {:e}",
-            p.id[k],
-            p.kind[k].name(),
-            p.x[k],
-            p.y[k],
-            p.vx[k],
-            p.vy[k],
-            p.c_s[k],
-            p.c_b[k]
-        )
-        .expect("write to String");
+        let (id, kind) = (p.id[k], p.kind[k].name());
+        write!(out, "{id} {kind} {:e} {:e} 0e0 {:e} {:e} 0e0", p.x[k], p.y[k], p.vx[k], p.vy[k])
+            .expect("write to String");
+        for c in 0..SCALARS.len() {
+            write!(out, " {:e}", p.scalar(c)[k]).expect("write to String");
+        }
+        out.push('\n');
     }
     out
 }

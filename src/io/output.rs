@@ -1,6 +1,6 @@
 //! Files: atomic writes and the particle snapshot format.
 
-use crate::particles::Particles;
+use crate::particles::{Particles, SCALARS};
 use std::io::Write;
 use std::path::Path;
 
@@ -19,51 +19,53 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
     std::fs::rename(&tmp, path)
 }
 
-/// CSV header of a particle snapshot.
-pub const PARTICLES_HEADER: &str = "id,kind,x,y,vx,vy,c_s,c_b";
+/// The columns of a particle snapshot: id, kind, position, velocity, then every carried scalar
+/// of the field list ([`SCALARS`]).
+pub fn particles_header() -> String {
+    let core = ["id", "kind", "x", "y", "vx", "vy"];
+    core.iter().chain(SCALARS).copied().collect::<Vec<_>>().join(",")
+}
 
-/// The particles as CSV in id order.
+/// The particles as CSV in id order ([`particles_header`]): positions and velocities to 5
+/// decimals, carried scalars to 6.
 pub fn particles_csv(p: &Particles) -> String {
+    use std::fmt::Write;
     let mut out = String::with_capacity(p.len() * 72);
-    out.push_str(PARTICLES_HEADER);
+    out.push_str(&particles_header());
     out.push('\n');
     for &k in &p.slots_by_id() {
-        out.push_str(&format!(
-            "{},{},{:.5},{:.5},{:.5},{:.5},{:.6},{:.6}\n",
-            p.id[k],
-            p.kind[k].name(),
-            p.x[k],
-            p.y[k],
-            p.vx[k],
-            p.vy[k],
-            p.c_s[k],
-            p.c_b[k]
-        ));
+        let (id, kind) = (p.id[k], p.kind[k].name());
+        let _ = write!(out, "{id},{kind},{:.5},{:.5},{:.5},{:.5}", p.x[k], p.y[k], p.vx[k], p.vy[k]);
+        for c in 0..SCALARS.len() {
+            let _ = write!(out, ",{:.6}", p.scalar(c)[k]);
+        }
+        out.push('\n');
     }
     out
 }
 
-/// Reads a particle snapshot written by [`particles_csv`] as views for rendering.
+/// Reads a particle snapshot written by [`particles_csv`] as views for rendering (the columns
+/// found by the header's names).
 pub fn read_particles(path: &Path) -> Result<Vec<crate::render::ParticleView>, String> {
     use crate::particles::ParticleKind;
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let bad = |line: usize| format!("{}: malformed line {line}", path.display());
-    text.lines()
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let column = |name: &str| {
+        header.iter().position(|&h| h == name).ok_or_else(|| format!("{}: no column {name:?}", path.display()))
+    };
+    let (kind, x, y, c_b) = (column("kind")?, column("x")?, column("y")?, column("c_b")?);
+    lines
         .enumerate()
-        .skip(1)
         .map(|(n, line)| {
             let f: Vec<&str> = line.split(',').collect();
-            if f.len() != 8 {
-                return Err(bad(n + 1));
+            if f.len() != header.len() {
+                return Err(bad(n + 2));
             }
-            let kind = match f[1] {
-                "fluid" => ParticleKind::Fluid,
-                "biofilm" => ParticleKind::Biofilm,
-                "wall" => ParticleKind::Wall,
-                _ => return Err(bad(n + 1)),
-            };
-            let num = |s: &str| s.parse::<f64>().map_err(|_| bad(n + 1));
-            Ok(crate::render::ParticleView { x: num(f[2])?, y: num(f[3])?, kind, c_b: num(f[7])? })
+            let kind = ParticleKind::from_name(f[kind]).ok_or_else(|| bad(n + 2))?;
+            let num = |s: &str| s.parse::<f64>().map_err(|_| bad(n + 2));
+            Ok(crate::render::ParticleView { x: num(f[x])?, y: num(f[y])?, kind, c_b: num(f[c_b])? })
         })
         .collect()
 }
