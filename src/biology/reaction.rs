@@ -8,14 +8,14 @@
 //! step's totals are the same bits whatever the pieces, their order, the thread count and the
 //! storage order.
 
-use crate::biology::biomass;
+use crate::biology::kinetics;
+use crate::biology::kinetics::monod_uptake;
 use crate::config::Biofilm;
 use crate::engine::fixed::to_fine;
-use crate::model::exchange::monod_uptake;
 use crate::particles::ParticleKind;
 
 /// Relative margin on the growth bound of [`Reaction::cannot_give`], far above the rounding of
-/// the few operations of [`biomass::grow`] (each exact to 2^-53 relative).
+/// the few operations of [`kinetics::grow`] (each exact to 2^-53 relative).
 const GROWTH_MARGIN: f64 = 1e-12;
 
 /// The kinetics of step 5: the paper's dimensionless k2, k3, k4 and the time step.
@@ -90,7 +90,7 @@ impl Reaction {
                 out.consumed += to_fine(consumed);
                 c = c_new;
                 if grow_biomass {
-                    let grown = biomass::grow(c_b[k], c, k2, k3, dt);
+                    let grown = kinetics::grow(c_b[k], c, k2, k3, dt);
                     out.grown += to_fine(grown - c_b[k]);
                     c_b[k] = grown;
                 }
@@ -132,7 +132,7 @@ mod tests {
         let (c_new, consumed) = monod_uptake(0.4 + 0.01, 0.3, c.biofilm.k2, c.biofilm.k4, 0.01);
         assert_eq!(c_s[2], c_new);
         assert_eq!(from_fine(out.consumed), consumed);
-        let grown = biomass::grow(0.3, c_new, c.biofilm.k2, c.biofilm.k3, 0.01);
+        let grown = kinetics::grow(0.3, c_new, c.biofilm.k2, c.biofilm.k3, 0.01);
         assert_eq!(c_b[2], grown);
         assert!((from_fine(out.grown) - (grown - 0.3)).abs() < 1e-20);
         assert_eq!(out.max_biomass, grown);
@@ -171,7 +171,7 @@ mod tests {
         let factor = (0.01 * (1.0 - c.biofilm.k3)).exp();
         let edge = 1.0 / (factor * (1.0 + 2.0 * GROWTH_MARGIN));
         assert!(r.cannot_give(edge));
-        assert!(biomass::grow(edge, 1e12, c.biofilm.k2, c.biofilm.k3, 0.01) <= 1.0);
+        assert!(kinetics::grow(edge, 1e12, c.biofilm.k2, c.biofilm.k3, 0.01) <= 1.0);
         assert!(!r.cannot_give(1.0 / factor * (1.0 + 1e-9)));
         assert!(!r.cannot_give(1.0));
     }

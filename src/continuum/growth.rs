@@ -14,8 +14,7 @@ use super::transport::{SubstrateStepper, solve_substrate_steady};
 pub fn grow_biomass(params: &ContinuumParams, mask: &Mask, c: &[f64], cb: &mut [f64], dt: f64) {
     for (k, b) in cb.iter_mut().enumerate() {
         if mask.kinds[k] == CellKind::Biofilm {
-            let s = c[k].max(0.0);
-            *b *= (dt * (s / (params.k2 + s) - params.k3)).exp();
+            *b = crate::biology::kinetics::grow(*b, c[k].max(0.0), params.k2, params.k3, dt);
         }
     }
 }
@@ -65,7 +64,7 @@ fn spread_offsets(dx: f64, dy: f64) -> Vec<Vec<(isize, isize)>> {
 }
 
 /// Biomass spreading (Sec. II.B of the paper, in the spirit of the DPD rule
-/// of `crate::biology::biomass::spread`): every biofilm cell with `c_b > 1` keeps
+/// of `crate::biology::spreading::spread`): every biofilm cell with `c_b > 1` keeps
 /// `c_b = 1` and hands the excess `c_b - 1` to the nearest fluid cell whose
 /// centre lies within [`SPREAD_RADIUS`] = r_c of its own centre (within one
 /// cell spacing on grids coarser than r_c, so that the 4-neighbours are

@@ -47,7 +47,7 @@ pub struct ContinuumRunSummary {
 
 /// The inoculum of a continuum run: `config.biofilm.inoculum` cells of the
 /// first row (on the lower wall) get `c_b = config.biofilm.initial_biomass`.
-/// The sites are the DPD's ([`crate::biology::biomass::inoculate`]): the wall is cut
+/// The sites are the DPD's ([`crate::biology::inoculation::inoculate`]): the wall is cut
 /// into equal segments and one target x is drawn uniformly in each from the
 /// seed's `Inoculation` stream; the cell of row 0 containing the target
 /// becomes biofilm (the DPD takes the fluid particle nearest to it).

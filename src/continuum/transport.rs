@@ -11,7 +11,7 @@ use super::params::ContinuumParams;
 /// Monod consumption rate `k4 c_b c / (k2 + c)` of Eqs. (10) and (13),
 /// substrate per time (dimensionless concentration / time).
 pub fn monod_consumption(params: &ContinuumParams, cb: f64, c: f64) -> f64 {
-    params.k4 * cb * c / (params.k2 + c)
+    crate::biology::kinetics::monod_rate(c, cb, params.k2, params.k4)
 }
 
 /// Convergence record of a steady substrate solve.

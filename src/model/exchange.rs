@@ -39,17 +39,6 @@ pub fn exchange_pair(r: f64, c_a: f64, c_b: f64, p: &ExchangeParams, xi: f64, in
     deterministic + xi * (p.noise_factor * w_r * product).sqrt() * inv_sqrt_dt
 }
 
-/// Monod uptake over one step, the sink -k4 c_b c_s / (k2 + c_s) of Eq. (19), integrated
-/// implicitly with the rate linearised at the start of the step:
-/// c_s' = c_s / (1 + dt k4 c_b / (k2 + c_s)). This keeps c_s >= 0 for any dt (the explicit form
-/// goes negative when dt k4 c_b / k2 > 1, e.g. k4 = 10, dt = 0.01). Returns (c_s', consumed), where
-/// consumed = c_s - c_s' exactly as the budget sees it. All quantities dimensionless; dt [time].
-#[inline]
-pub fn monod_uptake(c_s: f64, c_b: f64, k2: f64, k4: f64, dt: f64) -> (f64, f64) {
-    let c_new = c_s / (1.0 + dt * k4 * c_b / (k2 + c_s));
-    (c_new, c_s - c_new)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -71,17 +60,5 @@ mod tests {
         assert_relative_eq!(noisy, (2.0 / 4.0 * 2.0 * 0.5 * 0.09_f64).sqrt() * 10.0, max_relative = 1e-14);
         // No fluctuation when either particle is empty: only the diffusive part remains.
         assert_relative_eq!(exchange_pair(0.5, 0.0, 0.3, &p, 1.0, 10.0), 2.0 * 0.5 * 0.3, max_relative = 1e-15);
-    }
-
-    #[test]
-    fn uptake_keeps_substrate_non_negative_and_balances() {
-        for c in [0.0, 1e-6, 0.05, 1.0] {
-            let (c_new, consumed) = monod_uptake(c, 1.0, 0.0875, 10.0, 0.01);
-            assert!(c_new >= 0.0 && c_new <= c);
-            assert_eq!(c_new + consumed, c);
-        }
-        // Small dt: the implicit step approaches the exact rate k4 c_b c / (k2 + c).
-        let (_, consumed) = monod_uptake(0.5, 1.0, 0.0875, 2.0, 1e-6);
-        assert_relative_eq!(consumed / 1e-6, 2.0 * 0.5 / 0.5875, max_relative = 1e-5);
     }
 }

@@ -11,7 +11,7 @@ pub mod step;
 
 use std::borrow::Cow;
 
-use crate::biology::biomass;
+use crate::biology::inoculation::convert_to_biofilm;
 use crate::config::{BoxKind, Config};
 use crate::engine::cells::{CellList, Domain};
 use crate::engine::neighbours::PairList;
@@ -136,7 +136,7 @@ impl Simulation {
         for k in 0..self.particles.len() {
             let p = &mut self.particles;
             if p.kind[k] == ParticleKind::Fluid && inside(p.x[k], p.y[k]) {
-                biomass::convert_to_biofilm(p, k, c_b, fixed);
+                convert_to_biofilm(p, k, c_b, fixed);
                 if fixed {
                     self.pred_vx[k] = 0.0;
                     self.pred_vy[k] = 0.0;

@@ -7,8 +7,8 @@
 
 use super::Simulation;
 use super::health::{HealthLimits, step_failure};
-use crate::biology::biomass;
 use crate::biology::reaction::{Reacted, Reaction};
+use crate::biology::{inoculation, spreading};
 use crate::engine::cells::Domain;
 use crate::engine::fixed::from_fine;
 use crate::engine::integrate;
@@ -263,7 +263,14 @@ impl Simulation {
                     let b = &self.config.biofilm;
                     let fixed = !self.mobility.biofilm_moves;
                     let seed = self.config.seed;
-                    biomass::inoculate(&mut self.particles, b.inoculum, b.initial_biomass, &self.domain, seed, fixed);
+                    inoculation::inoculate(
+                        &mut self.particles,
+                        b.inoculum,
+                        b.initial_biomass,
+                        &self.domain,
+                        seed,
+                        fixed,
+                    );
                     self.inoculated = true;
                 }
                 due
@@ -394,13 +401,13 @@ impl Simulation {
         }
         // Spreading needs the cell list of the current positions.
         let p = &mut self.particles;
-        biomass::givers(p, &mut self.spread_scratch);
+        spreading::givers(p, &mut self.spread_scratch);
         if !self.cells_current {
             self.cells.build(&p.x, &p.y);
             self.cells_current = true;
         }
         let fixed = !self.mobility.biofilm_moves;
-        let s = biomass::spread(p, &self.cells, &self.domain, &self.spread_scratch, fixed);
+        let s = spreading::spread(p, &self.cells, &self.domain, &self.spread_scratch, fixed);
         self.budget.biomass_discarded += s.discarded;
         true
     }

@@ -4,7 +4,7 @@ use super::*;
 
 /// Eq. (20) on biofilm particles at fixed c_s: exponential growth, zero at c_s^c.
 pub(super) fn monod(size: &toml::Table) -> Result<Vec<Measurement>, String> {
-    use crate::biology::biomass::critical_concentration;
+    use crate::biology::kinetics::critical_concentration;
     let mut c = preset("fig2").expect("preset exists");
     c.geometry.length = 6.0;
     c.geometry.width = 4.0;
