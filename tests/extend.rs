@@ -5,7 +5,7 @@
 //! model in every instruction set the CPU offers.
 
 use biofilm_dpd::config::presets::preset;
-use biofilm_dpd::engine::cells::Domain;
+use biofilm_dpd::engine::domain::Domain;
 use biofilm_dpd::engine::neighbours::PairList;
 use biofilm_dpd::engine::pass::{
     BruteForce, KindPairs, LaneResults, Lanes, Pair, PairModel, PairResult, PassSettings, Workspace, brute_force,

@@ -236,9 +236,9 @@ fn vtu_vti_pvd_and_xyz_round_trip_exactly() {
         assert_eq!(xyz_key(comment, "pbc"), "T F F");
         assert_eq!(
             parse_f64(&xyz_key(comment, "Lattice")),
-            vec![sim.domain.lx, 0.0, 0.0, 0.0, sim.domain.ly, 0.0, 0.0, 0.0, 1.0]
+            vec![sim.domain.length[0], 0.0, 0.0, 0.0, sim.domain.length[1], 0.0, 0.0, 0.0, 1.0]
         );
-        assert_eq!(parse_f64(&xyz_key(comment, "Origin")), vec![0.0, sim.domain.y0, 0.0]);
+        assert_eq!(parse_f64(&xyz_key(comment, "Origin")), vec![0.0, sim.domain.origin[1], 0.0]);
     }
 
     // Writing the last step again replaces its entries instead of adding them.

@@ -1,7 +1,7 @@
 //! Binned fields averaged over an output interval (the paper's 60 x 30 bins over the whole box,
 //! walls included).
 
-use crate::engine::cells::Domain;
+use crate::engine::domain::Domain;
 use crate::particles::{ParticleKind, Particles};
 
 /// CSV header of a field file.
@@ -77,9 +77,9 @@ impl FieldAccumulator {
             nx,
             ny,
             x0: 0.0,
-            y0: domain.y0,
-            dx: domain.lx / nx as f64,
-            dy: domain.ly / ny as f64,
+            y0: domain.origin[1],
+            dx: domain.length[0] / nx as f64,
+            dy: domain.length[1] / ny as f64,
             samples: 0,
             bins: vec![BinSums::default(); nx * ny],
         }

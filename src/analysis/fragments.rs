@@ -6,7 +6,8 @@
 //! adhesion range r_0_bw of a wall particle. A fragment is named by the smallest id among its
 //! particles.
 
-use crate::engine::cells::{CellList, Domain};
+use crate::engine::cells::CellList;
+use crate::engine::domain::Domain;
 use crate::particles::{ParticleKind, Particles};
 use serde::{Deserialize, Serialize};
 
@@ -64,7 +65,7 @@ pub fn find_fragments(p: &Particles, cells: &CellList, domain: &Domain, r_0: f64
         .map(|slots| {
             let (mut s, mut c, mut y) = (0.0, 0.0, 0.0);
             for &k in &slots {
-                let angle = tau * p.x[k] / domain.lx;
+                let angle = tau * p.x[k] / domain.length[0];
                 s += angle.sin();
                 c += angle.cos();
                 y += p.y[k];
@@ -74,7 +75,7 @@ pub fn find_fragments(p: &Particles, cells: &CellList, domain: &Domain, r_0: f64
             Fragment {
                 id: members[0],
                 size: slots.len(),
-                x: (s.atan2(c) / tau * domain.lx).rem_euclid(domain.lx),
+                x: (s.atan2(c) / tau * domain.length[0]).rem_euclid(domain.length[0]),
                 y: y / slots.len() as f64,
                 attached: slots.iter().any(|&k| touches_wall[k]),
                 members,
@@ -158,7 +159,7 @@ mod tests {
     #[test]
     fn components_attachment_and_events() {
         use ParticleKind::*;
-        let domain = Domain { lx: 10.0, y0: -1.0, ly: 8.0, periodic_y: false };
+        let domain = Domain::new([0.0, -1.0], [10.0, 8.0], [true, false]);
         // An attached pair on the wall, a detached pair in the channel, one across x = 0.
         let mut p = particles(&[
             (Wall, 2.0, -0.3),

@@ -18,7 +18,8 @@
 //!   those columns; NaN when no column reaches 0.1 above its biofilm (a starved channel).
 
 use crate::analysis::fields::Bin;
-use crate::engine::cells::{CellList, Domain};
+use crate::engine::cells::CellList;
+use crate::engine::domain::Domain;
 use crate::particles::{ParticleKind, Particles};
 
 /// Header of morphology.csv.
@@ -63,8 +64,8 @@ impl Morphology {
         nx: usize,
         rho: f64,
     ) -> Morphology {
-        let columns = domain.lx.round().max(1.0) as usize;
-        let column_of = |x: f64| ((x / domain.lx * columns as f64) as usize).min(columns - 1);
+        let columns = domain.length[0].round().max(1.0) as usize;
+        let column_of = |x: f64| ((x / domain.length[0] * columns as f64) as usize).min(columns - 1);
         let mut height = vec![0.0f64; columns];
         let half_spacing = 0.5 / rho.sqrt();
         let (mut count, mut biomass) = (0usize, 0.0);
@@ -83,7 +84,7 @@ impl Morphology {
         m.area = count as f64 / rho;
         m.max_height = height.iter().cloned().fold(0.0, f64::max);
         m.mean_height = height.iter().sum::<f64>() / columns as f64;
-        let under: f64 = height.iter().sum::<f64>() * domain.lx / columns as f64;
+        let under: f64 = height.iter().sum::<f64>() * domain.length[0] / columns as f64;
         m.compactness = if under > 0.0 { (m.area / under).min(1.0) } else { 0.0 };
         let var = height.iter().map(|h| (h - m.mean_height).powi(2)).sum::<f64>() / columns as f64;
         m.roughness = if m.mean_height > 0.0 { var.sqrt() / m.mean_height } else { 0.0 };
@@ -134,8 +135,8 @@ fn boundary_layer(height: &[f64], bins: &[Bin], nx: usize, domain: &Domain) -> f
         if h <= 0.0 {
             continue;
         }
-        let x = (c as f64 + 0.5) * domain.lx / height.len() as f64;
-        let ix = ((x / domain.lx * nx as f64) as usize).min(nx - 1);
+        let x = (c as f64 + 0.5) * domain.length[0] / height.len() as f64;
+        let ix = ((x / domain.length[0] * nx as f64) as usize).min(nx - 1);
         let column: Vec<&Bin> =
             (0..ny).map(|iy| &bins[iy * nx + ix]).filter(|b| b.y > h && b.frac_fluid > 0.5).collect();
         let mut previous: Option<&Bin> = None;
@@ -161,7 +162,7 @@ mod tests {
 
     #[test]
     fn a_flat_film_is_compact_and_smooth() {
-        let domain = Domain { lx: 10.0, y0: -1.0, ly: 8.0, periodic_y: false };
+        let domain = Domain::new([0.0, -1.0], [10.0, 8.0], [true, false]);
         let mut p = Particles::default();
         for i in 0..20 {
             for j in 0..4 {

@@ -1,6 +1,6 @@
 //! Inoculation (Sec. III.A): the first biofilm particles, next to the lower wall.
 
-use crate::engine::cells::Domain;
+use crate::engine::domain::Domain;
 use crate::engine::rng::{Stream, setup_rng};
 use crate::particles::{ParticleKind, Particles};
 use rand::RngExt;
@@ -13,7 +13,7 @@ pub fn inoculate(p: &mut Particles, count: usize, c_b0: f64, domain: &Domain, se
     let mut rng = setup_rng(seed, Stream::Inoculation);
     let mut chosen = Vec::with_capacity(count);
     for k in 0..count {
-        let target = (k as f64 + rng.random::<f64>()) * domain.lx / count as f64;
+        let target = (k as f64 + rng.random::<f64>()) * domain.length[0] / count as f64;
         let mut best: Option<(f64, u32, usize)> = None;
         for s in 0..p.len() {
             if p.kind[s] != ParticleKind::Fluid {

@@ -2,7 +2,9 @@
 //! the excess to its nearest fluid neighbour within r_c, which becomes biofilm.
 
 use super::inoculation::convert_to_biofilm;
-use crate::engine::cells::{CellList, Domain};
+use crate::engine::cells::CellList;
+use crate::engine::domain::Domain;
+use crate::engine::domain::R_C;
 use crate::particles::{ParticleKind, Particles};
 
 /// Outcome of one spreading pass.
@@ -41,7 +43,7 @@ pub fn spread(p: &mut Particles, cells: &CellList, domain: &Domain, givers: &[(u
             let dx = domain.image_x(p.x[t] - p.x[s]);
             let dy = domain.image_y(p.y[t] - p.y[s]);
             let d2 = dx * dx + dy * dy;
-            if d2 >= 1.0 {
+            if d2 >= R_C * R_C {
                 continue;
             }
             let better = match best {

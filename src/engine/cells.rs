@@ -8,50 +8,9 @@
 
 use multiversion::multiversion;
 
+use crate::engine::domain::{DIM, Domain, R_C};
 use crate::engine::state::{SharedSlice, chunk_len};
 use std::ops::Range;
-
-/// The simulation box: x in [0, lx) always periodic; y in [y0, y0 + ly), periodic or bounded.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Domain {
-    /// Box length along x [r_c].
-    pub lx: f64,
-    /// Lowest y of the box [r_c] (the bottom of the lower wall layer in a channel).
-    pub y0: f64,
-    /// Box height along y [r_c].
-    pub ly: f64,
-    /// Whether y is periodic.
-    pub periodic_y: bool,
-}
-
-impl Domain {
-    /// Minimum-image separation along x [r_c].
-    #[inline]
-    pub fn image_x(&self, dx: f64) -> f64 {
-        image(dx, self.lx)
-    }
-
-    /// Minimum-image separation along y [r_c] (plain difference when y is bounded).
-    #[inline]
-    pub fn image_y(&self, dy: f64) -> f64 {
-        if self.periodic_y { image(dy, self.ly) } else { dy }
-    }
-}
-
-#[inline]
-fn image(d: f64, l: f64) -> f64 {
-    min_image(d, l, 0.5 * l)
-}
-
-/// Minimum image of a separation `d` in a period `l` with `half` = l / 2 [r_c]: d - l where
-/// d > l / 2, d + l where d < -l / 2, else d. Written as two selects, so that it compiles without
-/// branches; every pair loop uses this arithmetic (and the SIMD loops its lane-wise copy,
-/// [`crate::engine::simd::image_avx512`]).
-#[inline(always)]
-pub fn min_image(d: f64, l: f64, half: f64) -> f64 {
-    let r = if d > half { d - l } else { d };
-    if d < -half { d + l } else { r }
-}
 
 /// One pair within the cut-off, in canonical orientation (`id[a] < id[b]`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -73,12 +32,12 @@ pub struct Pair {
 /// A cell list built by counting sort; rebuilt every step without allocating.
 #[derive(Clone, Debug, Default)]
 pub struct CellList {
-    nx: usize,
-    ny: usize,
-    inv_w: f64,
-    inv_h: f64,
-    periodic_y: bool,
-    y0: f64,
+    /// Cells along each axis (index x fastest), their inverse width [1 / r_c], the box's origin
+    /// [r_c] and periodicity.
+    n: [usize; DIM],
+    inv_width: [f64; DIM],
+    origin: [f64; DIM],
+    periodic: [bool; DIM],
     /// Squared pair cut-off of the traversal [r_c^2]: 1, or (1 + skin)^2 for a Verlet list.
     cutoff2: f64,
     /// `start[c]..start[c + 1]` indexes `members` for cell c.
@@ -97,25 +56,23 @@ pub struct CellList {
 impl CellList {
     /// An empty cell list for `domain`; cells are as small as possible but at least r_c = 1.
     pub fn new(domain: &Domain) -> CellList {
-        CellList::with_cutoff(domain, 1.0)
+        CellList::with_cutoff(domain, R_C)
     }
 
     /// An empty cell list whose traversal visits the pairs closer than `cutoff` [r_c] (>= 1);
     /// cells are as small as possible but at least `cutoff` wide.
     pub fn with_cutoff(domain: &Domain, cutoff: f64) -> CellList {
-        let nx = ((domain.lx / cutoff).floor() as usize).max(1);
-        let ny = ((domain.ly / cutoff).floor() as usize).max(1);
-        assert!(nx >= 3, "the periodic x direction needs at least 3 cells (length >= 3)");
-        assert!(!domain.periodic_y || ny >= 3, "a periodic y direction needs at least 3 cells");
+        let n = domain.length.map(|l| ((l / cutoff).floor() as usize).max(1));
+        for a in 0..DIM {
+            assert!(!domain.periodic[a] || n[a] >= 3, "a periodic direction needs at least 3 cells (axis {a})");
+        }
         CellList {
-            nx,
-            ny,
-            inv_w: nx as f64 / domain.lx,
-            inv_h: ny as f64 / domain.ly,
-            periodic_y: domain.periodic_y,
-            y0: domain.y0,
+            n,
+            inv_width: std::array::from_fn(|a| n[a] as f64 / domain.length[a]),
+            origin: domain.origin,
+            periodic: domain.periodic,
             cutoff2: cutoff * cutoff,
-            start: vec![0; nx * ny + 1],
+            start: vec![0; n.iter().product::<usize>() + 1],
             members: Vec::new(),
             cell_of: Vec::new(),
             cursor: Vec::new(),
@@ -125,20 +82,39 @@ impl CellList {
 
     /// Number of cells.
     pub fn cell_count(&self) -> usize {
-        self.nx * self.ny
+        self.n.iter().product()
     }
 
-    /// Number of cell rows (along y).
+    /// Number of cell rows: layers of cells along the last axis.
     pub fn rows(&self) -> usize {
-        self.ny
+        self.n[DIM - 1]
     }
 
-    /// Cell index of a position.
+    /// Cells per row (the cells of one layer along the last axis).
+    fn row_len(&self) -> usize {
+        self.n[..DIM - 1].iter().product()
+    }
+
+    /// Cell index of a position: the cell's coordinate along each axis (clamped into the box),
+    /// x fastest.
     #[inline]
     pub fn cell_index(&self, x: f64, y: f64) -> usize {
-        let cx = ((x * self.inv_w) as isize).clamp(0, self.nx as isize - 1) as usize;
-        let cy = (((y - self.y0) * self.inv_h) as isize).clamp(0, self.ny as isize - 1) as usize;
-        cy * self.nx + cx
+        self.index_of(self.cell_of_position([x, y]))
+    }
+
+    /// The cell's coordinate along each axis of `position` [r_c], clamped into the box.
+    #[inline(always)]
+    fn cell_of_position(&self, position: [f64; DIM]) -> [usize; DIM] {
+        std::array::from_fn(|a| {
+            let c = ((position[a] - self.origin[a]) * self.inv_width[a]) as isize;
+            c.clamp(0, self.n[a] as isize - 1) as usize
+        })
+    }
+
+    /// The index of the cell at coordinates `c`, x fastest.
+    #[inline(always)]
+    fn index_of(&self, c: [usize; DIM]) -> usize {
+        (0..DIM).rev().fold(0, |index, a| index * self.n[a] + c[a])
     }
 
     /// Sorts the slots of all particles into cells (counting sort, stable in slot order), in
@@ -205,17 +181,33 @@ impl CellList {
     /// direction): the cells where [`Self::cell_index`] puts every position in the square (and its
     /// periodic images), wrapping along periodic directions and clamping along a bounded one. A
     /// cell may be tested twice when the square spans a period.
-    pub fn any_cell_near(&self, centre: (f64, f64), reach: f64, mut test: impl FnMut(usize) -> bool) -> bool {
-        let (nx, ny) = (self.nx as isize, self.ny as isize);
-        let span = |lo: f64, hi: f64, inv: f64| (lo * inv).floor() as isize..=(hi * inv).floor() as isize;
-        let columns = span(centre.0 - reach, centre.0 + reach, self.inv_w);
-        let rows = span(centre.1 - self.y0 - reach, centre.1 - self.y0 + reach, self.inv_h);
-        let rows =
-            if self.periodic_y { rows } else { (*rows.start()).clamp(0, ny - 1)..=(*rows.end()).clamp(0, ny - 1) };
-        rows.into_iter().any(|row| {
-            let first = row.rem_euclid(ny) * nx;
-            columns.clone().any(|column| test((first + column.rem_euclid(nx)) as usize))
-        })
+    pub fn any_cell_near(&self, centre: [f64; DIM], reach: f64, mut test: impl FnMut(usize) -> bool) -> bool {
+        // Per axis, the cell coordinates the square spans (clamped along a bounded axis).
+        let spans: [(isize, isize); DIM] = std::array::from_fn(|a| {
+            let (lo, hi) = (centre[a] - self.origin[a] - reach, centre[a] - self.origin[a] + reach);
+            let (lo, hi) = ((lo * self.inv_width[a]).floor() as isize, (hi * self.inv_width[a]).floor() as isize);
+            let last = self.n[a] as isize - 1;
+            if self.periodic[a] { (lo, hi) } else { (lo.clamp(0, last), hi.clamp(0, last)) }
+        });
+        // The cells of the spans, the first axis fastest, wrapped along periodic axes.
+        let mut c: [isize; DIM] = spans.map(|s| s.0);
+        loop {
+            if test(self.index_of(std::array::from_fn(|a| c[a].rem_euclid(self.n[a] as isize) as usize))) {
+                return true;
+            }
+            let mut a = 0;
+            loop {
+                if a == DIM {
+                    return false;
+                }
+                c[a] += 1;
+                if c[a] <= spans[a].1 {
+                    break;
+                }
+                c[a] = spans[a].0;
+                a += 1;
+            }
+        }
     }
 
     /// Storage slots in cell order: the permutation that sorts particles for locality.
@@ -238,24 +230,16 @@ impl CellList {
     /// Slots of the particles in the cell at (cx, cy) and the 8 cells around it, wrapping in the
     /// periodic directions: the candidates for a neighbour within r_c of a point in that cell.
     pub fn neighbourhood(&self, x: f64, y: f64) -> impl Iterator<Item = u32> + '_ {
-        let c = self.cell_index(x, y);
-        let (cx, cy) = ((c % self.nx) as isize, (c / self.nx) as isize);
-        let mut cells = Vec::with_capacity(9);
-        for oy in -1..=1isize {
-            let ny = cy + oy;
-            let ny = if self.periodic_y {
-                ny.rem_euclid(self.ny as isize)
-            } else if ny < 0 || ny >= self.ny as isize {
-                continue;
-            } else {
-                ny
-            };
-            for ox in -1..=1isize {
-                let nx = (cx + ox).rem_euclid(self.nx as isize);
-                let cell = ny as usize * self.nx + nx as usize;
-                if !cells.contains(&cell) {
-                    cells.push(cell);
-                }
+        let home = self.cell_of_position([x, y]);
+        let mut cells = Vec::with_capacity(3usize.pow(DIM as u32));
+        // The offsets -1, 0, 1 along each axis, the last axis slowest (rows first, as x-major
+        // cell order), each cell once.
+        for k in 0..3usize.pow(DIM as u32) {
+            let offset: [isize; DIM] = std::array::from_fn(|a| (k / 3usize.pow(a as u32) % 3) as isize - 1);
+            if let Some(cell) = self.cell_at(home, offset)
+                && !cells.contains(&cell)
+            {
+                cells.push(cell);
             }
         }
         cells.into_iter().flat_map(move |c| self.cell(c).iter().copied())
@@ -313,42 +297,50 @@ impl CellList {
             })
             .collect();
         weight.clear();
-        for cy in 0..self.ny {
-            for cx in 0..self.nx {
-                let (n, w) = census[cy * self.nx + cx];
-                let mut candidates = n * n.saturating_sub(1) / 2 - w * w.saturating_sub(1) / 2;
-                for offset in STENCIL {
-                    if let Some(other) = self.stencil_cell(cx, cy, offset) {
-                        let (m, v) = census[other];
-                        candidates += n * m - w * v;
-                    }
+        let mut home = [0; DIM];
+        for (n, w) in census.iter().copied() {
+            let mut candidates = n * n.saturating_sub(1) / 2 - w * w.saturating_sub(1) / 2;
+            for offset in STENCIL {
+                if let Some(other) = self.cell_at(home, offset) {
+                    let (m, v) = census[other];
+                    candidates += n * m - w * v;
                 }
-                weight.push(candidates);
             }
+            weight.push(candidates);
+            self.next_cell(&mut home);
         }
     }
 
-    /// The neighbour at `(ox, oy)` (a [`STENCIL`] offset) of the cell in column `cx`, row `cy`:
-    /// wrapping in x, and in y in a periodic box; none above the top row of a bounded box.
+    /// Advances the cell coordinates `c` to the next cell in index order (x fastest).
     #[inline(always)]
-    fn stencil_cell(&self, cx: usize, cy: usize, (ox, oy): (isize, usize)) -> Option<usize> {
-        let (nx, ny) = (self.nx, self.ny);
-        let mut row = cy + oy;
-        if row >= ny {
-            if !self.periodic_y {
-                return None;
+    fn next_cell(&self, c: &mut [usize; DIM]) {
+        for a in 0..DIM {
+            c[a] += 1;
+            if c[a] < self.n[a] {
+                return;
             }
-            row -= ny;
+            c[a] = 0;
         }
-        let column = cx as isize + ox;
-        let column = if column < 0 {
-            column + nx as isize
-        } else if column >= nx as isize {
-            column - nx as isize
-        } else {
-            column
-        };
-        Some(row * nx + column as usize)
+    }
+
+    /// The cell at `offset` (by at most one cell along each axis, as a [`STENCIL`] offset) from
+    /// the cell at coordinates `home`: wrapping along the periodic axes; none past the edge of a
+    /// bounded one.
+    #[inline(always)]
+    fn cell_at(&self, home: [usize; DIM], offset: [isize; DIM]) -> Option<usize> {
+        let mut c = [0; DIM];
+        for a in 0..DIM {
+            let n = self.n[a] as isize;
+            let mut k = home[a] as isize + offset[a];
+            if k < 0 || k >= n {
+                if !self.periodic[a] {
+                    return None;
+                }
+                k = if k < 0 { k + n } else { k - n };
+            }
+            c[a] = k as usize;
+        }
+        Some(self.index_of(c))
     }
 
     /// Visits the home cells `homes` (cell indices, row by row) with their half-stencil
@@ -361,24 +353,27 @@ impl CellList {
     /// Verlet list build both go through it.
     #[inline(always)]
     pub fn for_each_home_cell(&self, homes: Range<usize>, mut visit: impl FnMut(Range<usize>, &[Range<usize>])) {
-        let nx = self.nx;
         let range = |c: usize| self.start[c] as usize..self.start[c + 1] as usize;
-        let mut others: [Range<usize>; 4] = Default::default();
-        // The column and row of the home cell, advanced without divisions.
-        let (mut cx, mut cy) = (homes.start % nx, homes.start / nx);
+        let mut others: [Range<usize>; STENCIL.len()] = Default::default();
+        // The coordinates of the home cell, advanced without divisions.
+        let mut home: [usize; DIM] = {
+            let mut rest = homes.start;
+            std::array::from_fn(|a| {
+                let c = rest % self.n[a];
+                rest /= self.n[a];
+                c
+            })
+        };
         for c in homes {
             let mut count = 0;
             for offset in STENCIL {
-                if let Some(other) = self.stencil_cell(cx, cy, offset) {
+                if let Some(other) = self.cell_at(home, offset) {
                     others[count] = range(other);
                     count += 1;
                 }
             }
             visit(range(c), &others[..count]);
-            cx += 1;
-            if cx == nx {
-                (cx, cy) = (0, cy + 1);
-            }
+            self.next_cell(&mut home);
         }
     }
 
@@ -392,7 +387,8 @@ impl CellList {
         rows: Range<usize>,
         mut visit: impl FnMut(Range<usize>, Option<Range<usize>>),
     ) {
-        self.for_each_home_cell(rows.start * self.nx..rows.end * self.nx, |home, others| {
+        let row = self.row_len();
+        self.for_each_home_cell(rows.start * row..rows.end * row, |home, others| {
             visit(home.clone(), None);
             for other in others {
                 visit(home.clone(), Some(other.clone()));
@@ -469,7 +465,7 @@ pub fn brute_force_pairs(x: &[f64], y: &[f64], id: &[u32], domain: &Domain) -> V
         for j in i + 1..x.len() {
             let dx = domain.image_x(x[i] - x[j]);
             let dy = domain.image_y(y[i] - y[j]);
-            if dx * dx + dy * dy < 1.0 {
+            if dx * dx + dy * dy < R_C * R_C {
                 pairs.push((id[i].min(id[j]), id[i].max(id[j])));
             }
         }
@@ -486,9 +482,11 @@ pub fn cell_list_pairs(cells: &CellList, x: &[f64], y: &[f64], id: &[u32], domai
     pairs
 }
 
-/// The half stencil as (column, row) offsets from a home cell: right, upper left, upper, upper
-/// right. The one stencil of the code ([`CellList::for_each_home_cell`] and [`CellList::candidate_weights`]).
-const STENCIL: [(isize, usize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
+/// The half stencil as offsets per axis (x, y) from a home cell: right, upper left, upper, upper
+/// right: of the 3^D - 1 neighbours, those after the home cell in the order of cell indices, so
+/// that each pair of neighbouring cells is visited once. The one stencil of the code
+/// ([`CellList::for_each_home_cell`] and [`CellList::candidate_weights`]).
+const STENCIL: [[isize; DIM]; 4] = [[1, 0], [-1, 1], [0, 1], [1, 1]];
 
 /// [`CellList::cell_index`] of each position (`x`, `y`) into `cells`.
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2", "x86_64+avx2"))]
@@ -507,8 +505,8 @@ mod tests {
 
     fn random_points(n: usize, d: &Domain, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<u32>) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let x = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
-        let y = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
+        let x = (0..n).map(|_| rng.random::<f64>() * d.length[0]).collect();
+        let y = (0..n).map(|_| d.origin[1] + rng.random::<f64>() * d.length[1]).collect();
         let mut id: Vec<u32> = (0..n as u32).collect();
         id.reverse();
         (x, y, id)
@@ -520,23 +518,25 @@ mod tests {
     #[test]
     fn the_cells_near_a_square_hold_every_position_in_it() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
-        for d in [
-            Domain { lx: 9.1, y0: -1.0, ly: 6.5, periodic_y: false },
-            Domain { lx: 8.0, y0: 0.0, ly: 7.3, periodic_y: true },
-        ] {
+        for d in
+            [Domain::new([0.0, -1.0], [9.1, 6.5], [true, false]), Domain::new([0.0, 0.0], [8.0, 7.3], [true, true])]
+        {
             let cells = CellList::with_cutoff(&d, 1.3);
             for _ in 0..200 {
-                let centre = (rng.random_range(-d.lx..2.0 * d.lx), d.y0 + rng.random_range(-d.ly..2.0 * d.ly));
+                let centre = (
+                    rng.random_range(-d.length[0]..2.0 * d.length[0]),
+                    d.origin[1] + rng.random_range(-d.length[1]..2.0 * d.length[1]),
+                );
                 let reach = rng.random_range(0.05..3.0);
                 let mut visited = vec![false; cells.cell_count()];
-                assert!(!cells.any_cell_near(centre, reach, |c| {
+                assert!(!cells.any_cell_near([centre.0, centre.1], reach, |c| {
                     visited[c] = true;
                     false
                 }));
                 for _ in 0..200 {
-                    let x = (centre.0 + reach * rng.random_range(-1.0..1.0)).rem_euclid(d.lx);
+                    let x = (centre.0 + reach * rng.random_range(-1.0..1.0)).rem_euclid(d.length[0]);
                     let y = centre.1 + reach * rng.random_range(-1.0..1.0);
-                    let y = if d.periodic_y { d.y0 + (y - d.y0).rem_euclid(d.ly) } else { y };
+                    let y = if d.periodic[1] { d.origin[1] + (y - d.origin[1]).rem_euclid(d.length[1]) } else { y };
                     assert!(visited[cells.cell_index(x, y)], "({x}, {y}) near {centre:?} within {reach}");
                 }
             }
@@ -546,9 +546,9 @@ mod tests {
     #[test]
     fn cell_list_finds_the_brute_force_pairs() {
         for (k, d) in [
-            Domain { lx: 7.3, y0: 0.0, ly: 5.5, periodic_y: true },
-            Domain { lx: 10.0, y0: -1.0, ly: 6.0, periodic_y: false },
-            Domain { lx: 3.0, y0: 0.0, ly: 3.0, periodic_y: true },
+            Domain::new([0.0, 0.0], [7.3, 5.5], [true, true]),
+            Domain::new([0.0, -1.0], [10.0, 6.0], [true, false]),
+            Domain::new([0.0, 0.0], [3.0, 3.0], [true, true]),
         ]
         .iter()
         .enumerate()
@@ -564,14 +564,14 @@ mod tests {
     /// sequential stable sort of the slots by cell.
     #[test]
     fn the_sort_in_chunks_is_the_stable_sort_by_cell() {
-        let d = Domain { lx: 30.0, y0: -1.0, ly: 22.0, periodic_y: false };
+        let d = Domain::new([0.0, -1.0], [30.0, 22.0], [true, false]);
         let (x, y, _) = random_points(6000, &d, 8);
         let mut cells = CellList::new(&d);
         cells.build(&x, &y);
         let mut slots: Vec<u32> = (0..6000).collect();
         slots.sort_by_key(|&k| cells.cell_index(x[k as usize], y[k as usize]));
         assert_eq!(cells.cell_order(), &slots[..]);
-        for c in [0, 17, cells.nx * cells.ny - 1] {
+        for c in [0, 17, cells.cell_count() - 1] {
             assert!(cells.cell(c).iter().all(|&k| cells.cell_index(x[k as usize], y[k as usize]) == c));
         }
     }
@@ -579,14 +579,14 @@ mod tests {
     #[test]
     fn candidate_weights_count_the_stencil_pairs_and_blocks_split_them_evenly() {
         for (d, walls) in [
-            (Domain { lx: 10.0, y0: 0.0, ly: 7.0, periodic_y: true }, false),
-            (Domain { lx: 10.0, y0: -1.0, ly: 9.0, periodic_y: false }, false),
-            (Domain { lx: 10.0, y0: -1.0, ly: 9.0, periodic_y: false }, true),
+            (Domain::new([0.0, 0.0], [10.0, 7.0], [true, true]), false),
+            (Domain::new([0.0, -1.0], [10.0, 9.0], [true, false]), false),
+            (Domain::new([0.0, -1.0], [10.0, 9.0], [true, false]), true),
         ] {
             let (x, y, _) = random_points(400, &d, 3);
             let mut cells = CellList::new(&d);
             cells.build(&x, &y);
-            let ncell = cells.nx * cells.ny;
+            let ncell = cells.cell_count();
             // Walls: the layers below y = 0 and above y = 7, flagged in cell order.
             let wall = |k: u32| walls && !(0.0..7.0).contains(&y[k as usize]);
             let left_out: Vec<u32> = cells.cell_order().iter().map(|&k| wall(k) as u32).collect();
@@ -594,7 +594,7 @@ mod tests {
             // stencil (each home cell is visited first alone, then with each neighbour).
             let members = cells.cell_order().to_vec();
             let mut weight = Vec::with_capacity(ncell);
-            cells.for_each_cell_pair_in_rows(0..cells.ny, |home, other| {
+            cells.for_each_cell_pair_in_rows(0..cells.rows(), |home, other| {
                 let home = &members[home];
                 let kept = |i: u32, j: u32| !(wall(i) && wall(j)) as usize;
                 match other {

@@ -3,6 +3,7 @@
 //! carried scalars and sums what a model returns; the physics lives in `model` and `biology`.
 
 pub mod cells;
+pub mod domain;
 pub mod fixed;
 pub mod integrate;
 pub mod neighbours;

@@ -106,7 +106,7 @@ pub fn for_each_slot_vector(
 }
 
 /// Minimum image of a separation in a period `l` [r_c], per lane; `half` = l / 2 and `neg_half`
-/// = -l / 2 (precomputed). The arithmetic of [`crate::engine::cells::Domain::image_x`]: d - l where
+/// = -l / 2 (precomputed). The arithmetic of [`crate::engine::domain::Domain::image_x`]: d - l where
 /// d > l / 2, d + l where d < -l / 2, else d.
 ///
 /// # Safety

@@ -29,7 +29,7 @@
 //! series.
 
 use crate::analysis::fields::FieldAccumulator;
-use crate::engine::cells::Domain;
+use crate::engine::domain::Domain;
 use crate::io::output::write_atomic;
 use crate::particles::{ParticleKind, Particles, SCALARS};
 use std::fmt::Write as _;
@@ -198,11 +198,11 @@ pub fn xyz_frame(p: &Particles, domain: &Domain, step: u64, time: f64) -> String
     writeln!(
         out,
         "Lattice=\"{} 0 0 0 {} 0 0 0 1\" Origin=\"0 {} 0\" Properties={} Time={time} Step={step} pbc=\"T {} F\"",
-        domain.lx,
-        domain.ly,
-        domain.y0,
+        domain.length[0],
+        domain.length[1],
+        domain.origin[1],
         xyz_properties(),
-        if domain.periodic_y { "T" } else { "F" }
+        if domain.periodic[1] { "T" } else { "F" }
     )
     .expect("write to String");
     for &k in &p.slots_by_id() {
@@ -376,7 +376,7 @@ mod tests {
     fn xyz_frames_at_or_after_a_step_are_replaced() {
         let mut p = Particles::default();
         p.push(ParticleKind::Fluid, 0.5, 0.25);
-        let d = Domain { lx: 2.0, y0: 0.0, ly: 1.0, periodic_y: true };
+        let d = Domain::new([0.0, 0.0], [2.0, 1.0], [true, true]);
         let a = xyz_frame(&p, &d, 10, 0.1);
         let b = xyz_frame(&p, &d, 20, 0.2);
         let text = format!("{a}{b}");

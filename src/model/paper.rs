@@ -4,7 +4,8 @@
 //! the [`PairTable`] and the exchange settings; per pair, the kernels of `dpd.rs`, `bonds.rs` and
 //! `exchange.rs`.
 
-use crate::engine::cells::Domain;
+use crate::engine::domain::Domain;
+use crate::engine::domain::R_C;
 use crate::engine::pass::{KindPairs, LaneResults, Lanes, MAX_KINDS, Pair, PairModel, PairResult};
 use crate::engine::rng::{LANES, pair_words, unit_variance};
 use crate::engine::state::KindSet;
@@ -229,7 +230,7 @@ pub fn paper_reference(
             let dx = domain.image_x(raw_dx);
             let dy = domain.image_y(p.y[i] - p.y[j]);
             let r = (dx * dx + dy * dy).sqrt();
-            if r >= 1.0 {
+            if r >= R_C {
                 continue;
             }
             let words = pair_words(seed, stream, step, p.id[i], p.id[j]);

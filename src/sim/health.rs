@@ -50,7 +50,7 @@ impl Simulation {
     fn allowed_y(&self, kind: ParticleKind) -> (f64, f64) {
         match self.walls {
             Some(w) if kind == ParticleKind::Fluid => (0.0, w.width),
-            _ => (self.domain.y0, self.domain.y0 + self.domain.ly),
+            _ => (self.domain.origin[1], self.domain.origin[1] + self.domain.length[1]),
         }
     }
 
@@ -69,7 +69,7 @@ impl Simulation {
         debug_assert_eq!(self.allowed_y(Wall), self.allowed_y(Biofilm));
         let runaway = self.runaway_speed();
         HealthLimits {
-            lx: self.domain.lx,
+            lx: self.domain.length[0],
             fluid_y: self.allowed_y(Fluid),
             other_y: self.allowed_y(Biofilm),
             mobility: self.mobility,

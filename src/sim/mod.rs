@@ -13,7 +13,8 @@ use std::borrow::Cow;
 
 use crate::biology::inoculation::convert_to_biofilm;
 use crate::config::{BoxKind, Config};
-use crate::engine::cells::{CellList, Domain};
+use crate::engine::cells::CellList;
+use crate::engine::domain::Domain;
 use crate::engine::neighbours::PairList;
 use crate::engine::pass::{PassSettings, Workspace};
 use crate::engine::rng::Stream;
@@ -175,9 +176,9 @@ fn domain_of(config: &Config) -> Domain {
     let g = &config.geometry;
     match g.kind {
         BoxKind::Channel => {
-            Domain { lx: g.length, y0: -g.wall_thickness, ly: g.width + 2.0 * g.wall_thickness, periodic_y: false }
+            Domain::new([0.0, -g.wall_thickness], [g.length, g.width + 2.0 * g.wall_thickness], [true, false])
         }
-        BoxKind::Periodic => Domain { lx: g.length, y0: 0.0, ly: g.width, periodic_y: true },
+        BoxKind::Periodic => Domain::new([0.0, 0.0], [g.length, g.width], [true, true]),
     }
 }
 

@@ -118,7 +118,7 @@ mod tests {
             let portable = pass(Instructions::Portable);
             assert!(portable.0.iter().any(|&f| f != 0), "{name}: forces were computed");
             assert_eq!(portable.2.iter().any(|&c| c != 0), substrate, "{name}: substrate exchanged");
-            assert_eq!(sim.domain.periodic_y, periodic, "{name}: periodic across");
+            assert_eq!(sim.domain.periodic[1], periodic, "{name}: periodic across");
             assert_eq!(sim.mobility.biofilm_moves, bonds, "{name}: bonds between biofilm particles");
             for &instructions in Instructions::available() {
                 assert!(pass(instructions) == portable, "{name}: {instructions:?} differs from the portable pass");

@@ -6,7 +6,8 @@ use rand_distr::{Distribution, Normal};
 
 use super::{Budget, Simulation, domain_of, exchange_across_x};
 use crate::config::{BoxKind, Config, ConfigError, InitialFlow};
-use crate::engine::cells::{CellList, Domain};
+use crate::engine::cells::CellList;
+use crate::engine::domain::Domain;
 use crate::engine::neighbours::PairList;
 use crate::engine::pass::Workspace;
 use crate::engine::rng::{Stream, setup_rng};
@@ -27,9 +28,9 @@ impl Simulation {
         let (lx, ly) = (g.length, g.width + 2.0 * wall);
         let particles = relaxed_fluid(config, lx, ly);
         let domain = if channel {
-            Domain { lx, y0: -wall, ly, periodic_y: false }
+            Domain::new([0.0, -wall], [lx, ly], [true, false])
         } else {
-            Domain { lx, y0: 0.0, ly, periodic_y: true }
+            Domain::new([0.0, 0.0], [lx, ly], [true, true])
         };
         let mut sim = Simulation::from_particles(config, particles, domain, Stream::PairNoise);
         if channel {
@@ -176,7 +177,7 @@ fn relaxed_fluid(config: &Config, lx: f64, ly: f64) -> Particles {
     relax.dpd.body_force = 0.0;
     relax.substrate.enabled = false;
     relax.biofilm.enabled = false;
-    let domain = Domain { lx, y0: 0.0, ly, periodic_y: true };
+    let domain = Domain::new([0.0, 0.0], [lx, ly], [true, true]);
     let mut sim = Simulation::from_particles(&relax, particles, domain, Stream::WallPreparation);
     sim.thermalise();
     sim.initial_forces();

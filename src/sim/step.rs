@@ -9,7 +9,7 @@ use super::Simulation;
 use super::health::{HealthLimits, step_failure};
 use crate::biology::reaction::{Reacted, Reaction};
 use crate::biology::{inoculation, spreading};
-use crate::engine::cells::Domain;
+use crate::engine::domain::Domain;
 use crate::engine::fixed::from_fine;
 use crate::engine::integrate;
 use crate::engine::neighbours::{Drift, PairList};
@@ -161,7 +161,8 @@ impl PieceRules<'_> {
             match rule {
                 Rule::Predict => integrate::predict(c.core(), (&mut *px, &mut *py), x.mobility.kinds(), x.dt, x.lambda),
                 Rule::Boundaries => {
-                    let (lx, ly, walls, inlet) = (x.domain.lx, x.domain.ly, x.walls.as_ref(), x.inlet.as_ref());
+                    let (lx, ly, walls, inlet) =
+                        (x.domain.length[0], x.domain.length[1], x.walls.as_ref(), x.inlet.as_ref());
                     out.inflow += apply_boundaries(c, (&mut *px, &mut *py), x.mobility, lx, ly, walls, inlet);
                 }
                 Rule::Displacements => out.drift = out.drift.union(self.pairs.drift(c.x, c.y, c.offset, &x.domain)),

@@ -4,7 +4,8 @@
 use std::ops::Range;
 
 use super::{BLOCK, Segment};
-use crate::engine::cells::{CellList, Domain, min_image};
+use crate::engine::cells::CellList;
+use crate::engine::domain::{Domain, min_image};
 use crate::engine::team::FromBothEnds;
 
 /// Particle data in cell order, for the candidate loops of a build.
@@ -48,11 +49,11 @@ struct Reach {
 impl Reach {
     fn new(domain: &Domain, cutoff2: f64) -> Reach {
         Reach {
-            lx: domain.lx,
-            half_x: 0.5 * domain.lx,
-            ly: domain.ly,
-            half_y: 0.5 * domain.ly,
-            periodic_y: domain.periodic_y,
+            lx: domain.length[0],
+            half_x: 0.5 * domain.length[0],
+            ly: domain.length[1],
+            half_y: 0.5 * domain.length[1],
+            periodic_y: domain.periodic[1],
             cutoff2,
         }
     }

@@ -5,7 +5,9 @@ use multiversion::multiversion;
 use std::ops::Range;
 
 use super::PairList;
-use crate::engine::cells::{CellList, Domain};
+use crate::engine::cells::CellList;
+use crate::engine::domain::Domain;
+use crate::engine::domain::R_C;
 use crate::engine::state::chunk_len;
 
 /// Relative margin on the half-skin displacement limit that absorbs rounding in the displacement
@@ -70,7 +72,7 @@ impl PairList {
             cutoff2: self.cells.cutoff2(),
             centre,
             // No displacement lies further from u than the box's half diagonal.
-            reach: 1.0 + (half.0 * half.0 + half.1 * half.1).sqrt(),
+            reach: R_C + (half.0 * half.0 + half.1 * half.1).sqrt(),
         };
         let (n, len) = (x.len(), chunk_len(x.len()));
         let blocks_per_chunk = len.div_ceil(STALE_BLOCK);
@@ -159,7 +161,7 @@ impl LeftOut<'_> {
         let Self { cells, built: (x_ref, y_ref), now: (x, y), domain, cutoff2, centre, reach } = *self;
         let (listed2, within2) = (cutoff2 * (1.0 - LIMIT_MARGIN), 1.0 + LIMIT_MARGIN);
         let order = cells.cell_order();
-        let around = (x[i] - centre.0, y[i] - centre.1);
+        let around = [x[i] - centre.0, y[i] - centre.1];
         cells.any_cell_near(around, reach * (1.0 + LIMIT_MARGIN) + ROUNDING_REACH, |c| {
             cells.cell_range(c).any(|q| {
                 let j = order[q] as usize;

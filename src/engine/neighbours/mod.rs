@@ -25,7 +25,9 @@ use crossbeam_utils::CachePadded;
 use std::ops::Range;
 use std::sync::atomic::AtomicUsize;
 
-use crate::engine::cells::{CellList, Domain};
+use crate::engine::cells::CellList;
+use crate::engine::domain::Domain;
+use crate::engine::domain::R_C;
 use crate::engine::state::{Kind, KindSet, chunk_len};
 use crate::engine::team::{FromBothEnds, MAX_THREADS};
 
@@ -151,14 +153,16 @@ impl PairList {
     pub fn new(domain: &Domain, skin: f64) -> PairList {
         // Three cells of width r_c + skin must fit along each periodic direction (slightly less
         // than a third, so that the division cannot round below 3).
-        let mut limit = domain.lx / 3.0;
-        if domain.periodic_y {
-            limit = limit.min(domain.ly / 3.0);
+        let mut limit = domain.length[0] / 3.0;
+        if domain.periodic[1] {
+            limit = limit.min(domain.length[1] / 3.0);
         }
         limit *= 1.0 - 1e-12;
-        let mut cutoff = (1.0 + skin).min(limit);
-        let fits = |c: f64| (domain.lx / c).floor() >= 3.0 && (!domain.periodic_y || (domain.ly / c).floor() >= 3.0);
-        if cutoff < 1.0 || !fits(cutoff) {
+        let mut cutoff = (R_C + skin).min(limit);
+        let fits = |c: f64| {
+            (domain.length[0] / c).floor() >= 3.0 && (!domain.periodic[1] || (domain.length[1] / c).floor() >= 3.0)
+        };
+        if cutoff < R_C || !fits(cutoff) {
             cutoff = 1.0;
         }
         PairList {
@@ -329,7 +333,7 @@ pub fn listed_pairs_within_cutoff(list: &PairList, x: &[f64], y: &[f64], id: &[u
         .filter(|&(a, b)| {
             let dx = d.image_x(x[a] - x[b]);
             let dy = d.image_y(y[a] - y[b]);
-            dx * dx + dy * dy < 1.0
+            dx * dx + dy * dy < R_C * R_C
         })
         .map(|(a, b)| (id[a], id[b]))
         .collect();

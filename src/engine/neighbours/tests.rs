@@ -23,14 +23,14 @@ fn within_cutoff(list: &PairList, x: &[f64], y: &[f64], id: &[u32], d: &Domain) 
 #[test]
 fn list_holds_every_pair_within_the_cutoff_until_it_rebuilds() {
     for d in [
-        Domain { lx: 12.3, y0: -1.0, ly: 7.5, periodic_y: false },
-        Domain { lx: 9.0, y0: 0.0, ly: 6.2, periodic_y: true },
-        Domain { lx: 3.5, y0: 0.0, ly: 3.2, periodic_y: true },
+        Domain::new([0.0, -1.0], [12.3, 7.5], [true, false]),
+        Domain::new([0.0, 0.0], [9.0, 6.2], [true, true]),
+        Domain::new([0.0, 0.0], [3.5, 3.2], [true, true]),
     ] {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let n = (4.0 * d.lx * d.ly) as usize;
-        let mut x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
-        let mut y: Vec<f64> = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
+        let n = (4.0 * d.length[0] * d.length[1]) as usize;
+        let mut x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.length[0]).collect();
+        let mut y: Vec<f64> = (0..n).map(|_| d.origin[1] + rng.random::<f64>() * d.length[1]).collect();
         let id: Vec<u32> = (0..n as u32).rev().collect();
         let kind = vec![FLUID; n];
         let mut list = PairList::new(&d, 0.3);
@@ -47,9 +47,13 @@ fn list_holds_every_pair_within_the_cutoff_until_it_rebuilds() {
             }
             assert_eq!(within_cutoff(&list, &x, &y, &id, &d), brute_force_pairs(&x, &y, &id, &d));
             for k in 0..n {
-                x[k] = (x[k] + 0.04 * (rng.random::<f64>() - 0.5)).rem_euclid(d.lx);
+                x[k] = (x[k] + 0.04 * (rng.random::<f64>() - 0.5)).rem_euclid(d.length[0]);
                 let yk = y[k] + 0.04 * (rng.random::<f64>() - 0.5);
-                y[k] = if d.periodic_y { d.y0 + (yk - d.y0).rem_euclid(d.ly) } else { yk.clamp(d.y0, d.y0 + d.ly) };
+                y[k] = if d.periodic[1] {
+                    d.origin[1] + (yk - d.origin[1]).rem_euclid(d.length[1])
+                } else {
+                    yk.clamp(d.origin[1], d.origin[1] + d.length[1])
+                };
             }
         }
         assert!(rebuilds > 1 && rebuilds < 40, "{rebuilds} rebuilds in 40 updates");
@@ -60,11 +64,11 @@ fn list_holds_every_pair_within_the_cutoff_until_it_rebuilds() {
 /// order, and the layer of width 1 above `d.y0` made of walls.
 fn points_with_walls(d: &Domain, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<u32>, Vec<u8>) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let n = (4.0 * d.lx * d.ly) as usize;
-    let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
-    let y: Vec<f64> = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
+    let n = (4.0 * d.length[0] * d.length[1]) as usize;
+    let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.length[0]).collect();
+    let y: Vec<f64> = (0..n).map(|_| d.origin[1] + rng.random::<f64>() * d.length[1]).collect();
     let id: Vec<u32> = (0..n as u32).map(|k| (k * 7919) % n as u32).collect();
-    let kind = y.iter().map(|&y| if y < d.y0 + 1.0 { WALL } else { FLUID }).collect();
+    let kind = y.iter().map(|&y| if y < d.origin[1] + 1.0 { WALL } else { FLUID }).collect();
     (x, y, id, kind)
 }
 
@@ -76,10 +80,7 @@ fn simd_candidate_loop_lists_the_scalar_pairs() {
         eprintln!("no AVX-512 on this CPU: the scalar candidate loop is the only one");
         return;
     }
-    for d in [
-        Domain { lx: 12.3, y0: -1.0, ly: 7.5, periodic_y: false },
-        Domain { lx: 9.0, y0: 0.0, ly: 6.2, periodic_y: true },
-    ] {
+    for d in [Domain::new([0.0, -1.0], [12.3, 7.5], [true, false]), Domain::new([0.0, 0.0], [9.0, 6.2], [true, true])] {
         let (x, y, id, kind) = points_with_walls(&d, 5);
         let mut list = PairList::new(&d, 0.3);
         list.rebuild(&x, &y, &id, (&kind, walls()), &d);
@@ -107,7 +108,7 @@ fn simd_candidate_loop_lists_the_scalar_pairs() {
 /// second worker's entries, filled from the end, grow past its vectors' first size.
 #[test]
 fn a_duo_shares_out_the_cells_of_a_build_and_lists_them_in_cell_order() {
-    let d = Domain { lx: 30.3, y0: -1.0, ly: 12.5, periodic_y: false };
+    let d = Domain::new([0.0, -1.0], [30.3, 12.5], [true, false]);
     let (x, y, id, kind) = points_with_walls(&d, 13);
     let mut list = PairList::new(&d, 0.3);
     list.rebuild(&x, &y, &id, (&kind, walls()), &d);
@@ -165,11 +166,11 @@ fn a_duo_shares_out_the_cells_of_a_build_and_lists_them_in_cell_order() {
 /// cell order (the build's sorted copy is the storage itself).
 #[test]
 fn rebuild_after_sorting_storage_by_the_list_cells_lists_the_brute_force_pairs() {
-    let d = Domain { lx: 12.3, y0: -1.0, ly: 7.5, periodic_y: false };
+    let d = Domain::new([0.0, -1.0], [12.3, 7.5], [true, false]);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-    let n = (4.0 * d.lx * d.ly) as usize;
-    let mut x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
-    let mut y: Vec<f64> = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
+    let n = (4.0 * d.length[0] * d.length[1]) as usize;
+    let mut x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.length[0]).collect();
+    let mut y: Vec<f64> = (0..n).map(|_| d.origin[1] + rng.random::<f64>() * d.length[1]).collect();
     let mut id: Vec<u32> = (0..n as u32).map(|k| (k * 7919) % n as u32).collect();
     let kind = vec![FLUID; n];
     let mut list = PairList::new(&d, 0.3);
@@ -188,18 +189,18 @@ fn rebuild_after_sorting_storage_by_the_list_cells_lists_the_brute_force_pairs()
 
 #[test]
 fn small_box_falls_back_to_a_smaller_skin() {
-    let d = Domain { lx: 3.0, y0: 0.0, ly: 3.0, periodic_y: true };
+    let d = Domain::new([0.0, 0.0], [3.0, 3.0], [true, true]);
     assert_eq!(PairList::new(&d, 0.3).skin(), 0.0);
-    let d = Domain { lx: 3.6, y0: 0.0, ly: 30.0, periodic_y: true };
+    let d = Domain::new([0.0, 0.0], [3.6, 30.0], [true, true]);
     assert!((PairList::new(&d, 0.3).skin() - 0.2).abs() < 1e-9);
 }
 
 #[test]
 fn skin_zero_rebuilds_every_update_and_matches_the_cell_list() {
-    let d = Domain { lx: 8.0, y0: 0.0, ly: 5.0, periodic_y: true };
+    let d = Domain::new([0.0, 0.0], [8.0, 5.0], [true, true]);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
-    let x: Vec<f64> = (0..160).map(|_| rng.random::<f64>() * d.lx).collect();
-    let y: Vec<f64> = (0..160).map(|_| rng.random::<f64>() * d.ly).collect();
+    let x: Vec<f64> = (0..160).map(|_| rng.random::<f64>() * d.length[0]).collect();
+    let y: Vec<f64> = (0..160).map(|_| rng.random::<f64>() * d.length[1]).collect();
     let id: Vec<u32> = (0..160).collect();
     let kind = vec![FLUID; 160];
     let mut list = PairList::new(&d, 0.0);
@@ -217,19 +218,19 @@ fn skin_zero_rebuilds_every_update_and_matches_the_cell_list() {
 fn the_box_of_displacements_in_lanes_is_the_box_of_a_plain_fold() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
     for (d, n) in [
-        (Domain { lx: 12.0, y0: -1.0, ly: 8.0, periodic_y: false }, 4 * 37 + 3),
-        (Domain { lx: 9.0, y0: 0.0, ly: 9.0, periodic_y: true }, 5),
+        (Domain::new([0.0, -1.0], [12.0, 8.0], [true, false]), 4 * 37 + 3),
+        (Domain::new([0.0, 0.0], [9.0, 9.0], [true, true]), 5),
     ] {
-        let x_ref: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
-        let y_ref: Vec<f64> = (0..n).map(|_| d.y0 + rng.random::<f64>() * d.ly).collect();
+        let x_ref: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.length[0]).collect();
+        let y_ref: Vec<f64> = (0..n).map(|_| d.origin[1] + rng.random::<f64>() * d.length[1]).collect();
         // Moves of up to 0.2, wrapped into the box, and one NaN, which the box passes over.
         let wrap = |v: f64, l: f64| v.rem_euclid(l);
-        let mut x: Vec<f64> = x_ref.iter().map(|&v| wrap(v + 0.4 * rng.random::<f64>() - 0.2, d.lx)).collect();
+        let mut x: Vec<f64> = x_ref.iter().map(|&v| wrap(v + 0.4 * rng.random::<f64>() - 0.2, d.length[0])).collect();
         let y: Vec<f64> = y_ref
             .iter()
             .map(|&v| {
-                if d.periodic_y {
-                    d.y0 + wrap(v - d.y0 + 0.4 * rng.random::<f64>() - 0.2, d.ly)
+                if d.periodic[1] {
+                    d.origin[1] + wrap(v - d.origin[1] + 0.4 * rng.random::<f64>() - 0.2, d.length[1])
                 } else {
                     v + 0.4 * rng.random::<f64>() - 0.2
                 }
@@ -258,15 +259,15 @@ fn the_box_of_displacements_in_lanes_is_the_box_of_a_plain_fold() {
 /// list is stale.
 #[test]
 fn a_displacement_is_tested_against_half_the_skin_then_against_its_neighbours() {
-    let d = Domain { lx: 40.0, y0: 0.0, ly: 40.0, periodic_y: true };
+    let d = Domain::new([0.0, 0.0], [40.0, 40.0], [true, true]);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let n = 3 * STALE_BLOCK + 100;
-    let mut x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
-    let mut y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.ly).collect();
+    let mut x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.length[0]).collect();
+    let mut y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.length[1]).collect();
     let moved = [(3, (1.0, 0.0)), (STALE_BLOCK + 7, (-1.0, 0.0)), (2 * STALE_BLOCK, (0.0, 1.0)), (n - 1, (0.0, -1.0))];
     for &(k, (ux, uy)) in &moved {
-        x.push((x[k] + 1.35 * ux).rem_euclid(d.lx));
-        y.push((y[k] + 1.35 * uy).rem_euclid(d.ly));
+        x.push((x[k] + 1.35 * ux).rem_euclid(d.length[0]));
+        y.push((y[k] + 1.35 * uy).rem_euclid(d.length[1]));
     }
     let id: Vec<u32> = (0..x.len() as u32).collect();
     let mut list = PairList::new(&d, 0.3);
@@ -279,8 +280,8 @@ fn a_displacement_is_tested_against_half_the_skin_then_against_its_neighbours() 
                 Some((j, length)) if j == k => length * skin,
                 _ => 0.4 * skin,
             };
-            x[k] = (x[k] + step * ux).rem_euclid(d.lx);
-            y[k] = (y[k] + step * uy).rem_euclid(d.ly);
+            x[k] = (x[k] + step * ux).rem_euclid(d.length[0]);
+            y[k] = (y[k] + step * uy).rem_euclid(d.length[1]);
         }
         (x, y)
     };
@@ -305,11 +306,11 @@ fn a_displacement_is_tested_against_half_the_skin_then_against_its_neighbours() 
 /// half the cap is passed and the list is stale, again on both.
 #[test]
 fn the_decision_does_not_depend_on_the_thread_count() {
-    let d = Domain { lx: 64.0, y0: 0.0, ly: 32.0, periodic_y: true };
+    let d = Domain::new([0.0, 0.0], [64.0, 32.0], [true, true]);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
     let n = 8192;
-    let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
-    let y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.ly).collect();
+    let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.length[0]).collect();
+    let y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.length[1]).collect();
     let id: Vec<u32> = (0..n as u32).collect();
     let kind = vec![FLUID; n];
     let decide = |threads: usize, moved: &[usize]| {
@@ -322,7 +323,7 @@ fn the_decision_does_not_depend_on_the_thread_count() {
             // particles that have not moved stay within skin / 2 of it.
             for (k, &slot) in moved.iter().enumerate() {
                 let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
-                x[slot] = (x[slot] + sign * 0.18).rem_euclid(d.lx);
+                x[slot] = (x[slot] + sign * 0.18).rem_euclid(d.length[0]);
             }
             let stale = list.stale(&x, &y, &d);
             if !stale {
@@ -343,10 +344,10 @@ fn the_decision_does_not_depend_on_the_thread_count() {
 /// stale.
 #[test]
 fn a_pair_two_cells_apart_that_closes_in_makes_the_list_stale() {
-    let d = Domain { lx: 20.0, y0: 0.0, ly: 20.0, periodic_y: false };
+    let d = Domain::new([0.0, 0.0], [20.0, 20.0], [true, false]);
     let mut list = PairList::new(&d, 0.3);
-    let width = d.lx / (list.cells.cell_count() / list.cells.rows()) as f64;
-    assert!(width >= 1.3 && (d.ly / list.cells.rows() as f64 - width).abs() < 1e-12);
+    let width = d.length[0] / (list.cells.cell_count() / list.cells.rows()) as f64;
+    assert!(width >= 1.3 && (d.length[1] / list.cells.rows() as f64 - width).abs() < 1e-12);
     let id = [0, 1];
     for along_x in [true, false] {
         // Near the far edge of cell 3 and the near edge of cell 5, in the middle of a row.
@@ -367,9 +368,9 @@ fn a_pair_two_cells_apart_that_closes_in_makes_the_list_stale() {
 /// particle's position less the box's centre, 1.6 along x).
 #[test]
 fn a_particle_that_moves_several_cells_makes_the_list_stale() {
-    let d = Domain { lx: 20.0, y0: 0.0, ly: 20.0, periodic_y: false };
+    let d = Domain::new([0.0, 0.0], [20.0, 20.0], [true, false]);
     let mut list = PairList::new(&d, 0.3);
-    let width = d.lx / (list.cells.cell_count() / list.cells.rows()) as f64;
+    let width = d.length[0] / (list.cells.cell_count() / list.cells.rows()) as f64;
     let (mut x, y) = ([2.5 * width, 2.5 * width + 4.1], [10.0; 2]);
     assert_eq!(list.cells.cell_index(x[1], y[1]) - list.cells.cell_index(x[0], y[0]), 3);
     let id = [0, 1];
@@ -384,11 +385,11 @@ fn a_particle_that_moves_several_cells_makes_the_list_stale() {
 /// often than a test of each displacement against skin / 2 alone would rebuild it.
 #[test]
 fn a_list_kept_beyond_half_the_skin_holds_every_pair_within_the_cutoff() {
-    let d = Domain { lx: 40.0, y0: 0.0, ly: 40.0, periodic_y: false };
+    let d = Domain::new([0.0, 0.0], [40.0, 40.0], [true, false]);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-    let n = (2.0 * d.lx * d.ly) as usize;
-    let mut x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.lx).collect();
-    let mut y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.ly).collect();
+    let n = (2.0 * d.length[0] * d.length[1]) as usize;
+    let mut x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.length[0]).collect();
+    let mut y: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * d.length[1]).collect();
     let id: Vec<u32> = (0..n as u32).collect();
     let kind = vec![FLUID; n];
     let mut list = PairList::new(&d, 0.3);
@@ -404,8 +405,8 @@ fn a_list_kept_beyond_half_the_skin_holds_every_pair_within_the_cutoff() {
         }
         assert_eq!(within_cutoff(&list, &x, &y, &id, &d), brute_force_pairs(&x, &y, &id, &d));
         for k in 0..n {
-            x[k] = (x[k] + 0.01 * y[k] / d.ly + 0.03 * (rng.random::<f64>() - 0.5)).rem_euclid(d.lx);
-            y[k] = (y[k] + 0.03 * (rng.random::<f64>() - 0.5)).clamp(d.y0, d.y0 + d.ly);
+            x[k] = (x[k] + 0.01 * y[k] / d.length[1] + 0.03 * (rng.random::<f64>() - 0.5)).rem_euclid(d.length[0]);
+            y[k] = (y[k] + 0.03 * (rng.random::<f64>() - 0.5)).clamp(d.origin[1], d.origin[1] + d.length[1]);
         }
     }
     // The first update builds the list.

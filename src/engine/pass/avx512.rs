@@ -5,7 +5,8 @@
 use super::batch::{Batch, ROOM};
 use super::loops::{PairFields, Record, SlotLoops, SlotReads, Traits, gather_scalars};
 use super::model::MAX_KINDS;
-use crate::engine::cells::Domain;
+use crate::engine::domain::Domain;
+use crate::engine::domain::R_C;
 use crate::engine::neighbours::BLOCK;
 use crate::engine::state::Kind;
 
@@ -128,11 +129,17 @@ unsafe fn within_cutoff_avx512(
     assert!(
         batch.dvx.len() >= BLOCK && batch.dvy.len() >= BLOCK && batch.wrapped_x.len() >= BLOCK && !records.is_empty()
     );
-    let (lx, half_x, neg_half_x) =
-        (_mm512_set1_pd(domain.lx), _mm512_set1_pd(0.5 * domain.lx), _mm512_set1_pd(-0.5 * domain.lx));
-    let (ly, half_y, neg_half_y) =
-        (_mm512_set1_pd(domain.ly), _mm512_set1_pd(0.5 * domain.ly), _mm512_set1_pd(-0.5 * domain.ly));
-    let one = _mm512_set1_pd(1.0);
+    let (lx, half_x, neg_half_x) = (
+        _mm512_set1_pd(domain.length[0]),
+        _mm512_set1_pd(0.5 * domain.length[0]),
+        _mm512_set1_pd(-0.5 * domain.length[0]),
+    );
+    let (ly, half_y, neg_half_y) = (
+        _mm512_set1_pd(domain.length[1]),
+        _mm512_set1_pd(0.5 * domain.length[1]),
+        _mm512_set1_pd(-0.5 * domain.length[1]),
+    );
+    let cutoff2 = _mm512_set1_pd(R_C * R_C);
     // Of two vectors [x0 x1 v0 v1 | x4 x5 v4 v5] and [x2 x3 v2 v3 | x6 x7 v6 v7], the lanes
     // x0..x7 and v0..v7.
     let (firsts, seconds) = (_mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0), _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2));
@@ -156,11 +163,11 @@ unsafe fn within_cutoff_avx512(
             let raw_dx = _mm512_permutex2var_pd(xs_01, firsts, xs_23);
             let dx = image_avx512(raw_dx, lx, half_x, neg_half_x);
             let raw_dy = _mm512_permutex2var_pd(ys_01, firsts, ys_23);
-            let dy = if domain.periodic_y { image_avx512(raw_dy, ly, half_y, neg_half_y) } else { raw_dy };
+            let dy = if domain.periodic[1] { image_avx512(raw_dy, ly, half_y, neg_half_y) } else { raw_dy };
             let dvx = _mm512_permutex2var_pd(xs_01, seconds, xs_23);
             let dvy = _mm512_permutex2var_pd(ys_01, seconds, ys_23);
             let r2 = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
-            let keep = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, one);
+            let keep = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, cutoff2);
             _mm256_storeu_si256(batch.a.as_mut_ptr().add(n) as *mut __m256i, _mm256_maskz_compress_epi32(keep, a));
             _mm256_storeu_si256(batch.b.as_mut_ptr().add(n) as *mut __m256i, _mm256_maskz_compress_epi32(keep, b));
             _mm512_storeu_pd(batch.dx.as_mut_ptr().add(n), _mm512_maskz_compress_pd(keep, dx));

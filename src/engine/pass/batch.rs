@@ -7,7 +7,8 @@ use std::ops::Range;
 use super::PassSettings;
 use super::loops::{PairFields, SlotLoops, SlotReads};
 use super::model::{LaneResults, Lanes, PairModel};
-use crate::engine::cells::{Domain, min_image};
+use crate::engine::domain::R_C;
+use crate::engine::domain::{Domain, min_image};
 use crate::engine::fixed::to_fixed_lanes;
 use crate::engine::neighbours::BLOCK;
 use crate::engine::rng::{LANES, pair_words_lanes};
@@ -117,8 +118,8 @@ pub(super) fn gather_within_cutoff<const PERIODIC_Y: bool, const MARK_WRAPPED: b
     let mask = BLOCK - 1;
     let (ba, bb) = (&mut batch.a[..BLOCK], &mut batch.b[..BLOCK]);
     let (bdx, bdy, wrapped) = (&mut batch.dx[..BLOCK], &mut batch.dy[..BLOCK], &mut batch.wrapped_x[..BLOCK]);
-    let (lx, half_x) = (domain.lx, 0.5 * domain.lx);
-    let (ly, half_y) = (domain.ly, 0.5 * domain.ly);
+    let (lx, half_x) = (domain.length[0], 0.5 * domain.length[0]);
+    let (ly, half_y) = (domain.length[1], 0.5 * domain.length[1]);
     // A local count keeps the loop-carried dependency in a register.
     let mut n = 0;
     for k in 0..len {
@@ -139,7 +140,7 @@ pub(super) fn gather_within_cutoff<const PERIODIC_Y: bool, const MARK_WRAPPED: b
         if MARK_WRAPPED {
             wrapped[slot] = u32::from(dx != raw_dx);
         }
-        n += (r2 < 1.0) as usize;
+        n += (r2 < R_C * R_C) as usize;
     }
     n
 }

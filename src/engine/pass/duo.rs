@@ -95,7 +95,7 @@ impl<'a> Share<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::engine::cells::Domain;
+    use crate::engine::domain::Domain;
     use crate::engine::neighbours::PairList;
     use rand::{RngExt, SeedableRng};
     use std::time::Duration;
@@ -103,7 +103,7 @@ mod tests {
     /// The pair list of random points at density 4 in a periodic box `lx` x `ly`, built on two
     /// threads (two segments).
     fn list_of_two_segments(lx: f64, ly: f64) -> PairList {
-        let domain = Domain { lx, y0: 0.0, ly, periodic_y: true };
+        let domain = Domain::new([0.0, 0.0], [lx, ly], [true, true]);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let n = (4.0 * lx * ly) as usize;
         let x: Vec<f64> = (0..n).map(|_| rng.random::<f64>() * lx).collect();

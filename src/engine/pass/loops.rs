@@ -5,7 +5,7 @@ use std::ops::Range;
 
 use super::batch::{Batch, ROOM, gather_within_cutoff};
 use super::model::kind_pair;
-use crate::engine::cells::Domain;
+use crate::engine::domain::Domain;
 use crate::engine::state::{Kind, SharedSlice};
 
 /// What [`SlotLoops::pair_fields`] writes per pair (a, b) of a batch.
@@ -152,7 +152,7 @@ impl SlotLoops for ScalarLoops {
         mark: bool,
     ) -> usize {
         let positions = (p.x, p.y);
-        let m = match (domain.periodic_y, mark) {
+        let m = match (domain.periodic[1], mark) {
             (true, true) => gather_within_cutoff::<true, true>(batch, entries, positions, domain),
             (true, false) => gather_within_cutoff::<true, false>(batch, entries, positions, domain),
             (false, true) => gather_within_cutoff::<false, true>(batch, entries, positions, domain),

@@ -37,7 +37,8 @@ use duo::{Duo, DuoCounts, Meet, Share};
 pub use model::{DIM, KindPairs, LaneResults, Lanes, MAX_KINDS, Pair, PairModel, PairResult, kind_pair};
 use worker::{Job, Worker, run_worker_dispatch};
 
-use crate::engine::cells::Domain;
+use crate::engine::domain::Domain;
+use crate::engine::domain::R_C;
 use crate::engine::fixed::FIXED_SCALE;
 use crate::engine::neighbours::PairList;
 use crate::engine::rng::{Stream, pair_words};
@@ -396,7 +397,7 @@ pub fn brute_force<K: Kind, const S: usize, M: PairModel<S>>(
             let dx = domain.image_x(raw_dx);
             let dy = domain.image_y(y[a] - y[b]);
             let r2 = dx * dx + dy * dy;
-            if r2 >= 1.0 {
+            if r2 >= R_C * R_C {
                 continue;
             }
             let r = r2.sqrt();

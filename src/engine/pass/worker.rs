@@ -8,7 +8,7 @@ use super::batch::{Batch, WorkerSums, evaluate_lanes, gather_pairs, scatter_sums
 use super::duo::Share;
 use super::loops::{Record, ScalarLoops, SlotLoops, SlotReads, Traits, record_window};
 use super::model::PairModel;
-use crate::engine::cells::Domain;
+use crate::engine::domain::Domain;
 use crate::engine::rng::LANES;
 use crate::engine::simd::Instructions;
 use crate::engine::state::{Kind, SharedSlice};

@@ -30,7 +30,7 @@ pub(super) fn penetration(size: &toml::Table) -> Result<Vec<Measurement>, String
         sim.advance_frozen();
         reservoir(&mut sim);
     }
-    let mut profile = FieldAccumulator::new(&sim.domain, 1, (sim.domain.ly / 0.5).round() as usize);
+    let mut profile = FieldAccumulator::new(&sim.domain, 1, (sim.domain.length[1] / 0.5).round() as usize);
     profile.sample(&sim.particles);
     let bins: Vec<_> =
         profile.mean().into_iter().filter(|b| b.y > 0.0 && b.y < slab && b.frac_biofilm > 0.99).collect();

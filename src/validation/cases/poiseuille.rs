@@ -31,7 +31,7 @@ fn poiseuille_at(size: &toml::Table, g: f64, label: &str, rule: WallRule) -> Res
     let slab = param(size, "slab")?;
     let mut sim = new_sim(&c)?;
     advance_for(&mut sim, param(size, "equilibrate")?);
-    let ly = sim.domain.ly;
+    let ly = sim.domain.length[1];
     let mut profile = FieldAccumulator::new(&sim.domain, 1, (ly / slab).round() as usize);
     let mut density = FieldAccumulator::new(&sim.domain, 1, (ly / (slab / 2.0)).round() as usize);
     let (mut nus, mut lows, mut highs, mut profiles) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
