@@ -63,8 +63,8 @@ impl CellList {
     /// cells are as small as possible but at least `cutoff` wide.
     pub fn with_cutoff(domain: &Domain, cutoff: f64) -> CellList {
         let n = domain.length.map(|l| ((l / cutoff).floor() as usize).max(1));
-        for a in 0..DIM {
-            assert!(!domain.periodic[a] || n[a] >= 3, "a periodic direction needs at least 3 cells (axis {a})");
+        for (a, (&cells, &periodic)) in n.iter().zip(&domain.periodic).enumerate() {
+            assert!(!periodic || cells >= 3, "a periodic direction needs at least 3 cells (axis {a})");
         }
         CellList {
             n,
@@ -314,12 +314,12 @@ impl CellList {
     /// Advances the cell coordinates `c` to the next cell in index order (x fastest).
     #[inline(always)]
     fn next_cell(&self, c: &mut [usize; DIM]) {
-        for a in 0..DIM {
-            c[a] += 1;
-            if c[a] < self.n[a] {
+        for (k, &n) in c.iter_mut().zip(&self.n) {
+            *k += 1;
+            if *k < n {
                 return;
             }
-            c[a] = 0;
+            *k = 0;
         }
     }
 
