@@ -246,7 +246,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
             let c = load(&config)?;
             let stem = std::path::Path::new(&config).file_stem().and_then(|s| s.to_str()).unwrap_or("run").to_string();
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{stem}-continuum")));
-            let s = biofilm_dpd::continuum::run_continuum(&c, &out)?;
+            let s = biofilm_dpd::app::continuum::run_continuum(&c, &out)?;
             println!(
                 "wrote {} ({} outputs, {}x{} cells, {} flow solves, {:.1} s wall); biofilm cells = {}, biomass = {:.2}, discarded = {:.2}",
                 out.display(),

@@ -1,5 +1,7 @@
-//! The commands: `run` (one simulation with outputs), `paper` (every figure), `sweep` (grids).
+//! The commands: `run` (one simulation with outputs), `paper` (every figure), `sweep` (grids),
+//! `continuum` (the finite-difference model of a configuration).
 
+pub mod continuum;
 pub mod paper;
 pub mod run;
 pub mod sweep;

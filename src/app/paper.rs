@@ -5,10 +5,10 @@
 //! standard errors; a claim over three conditions holds when both consecutive steps go the
 //! claimed way and count.
 
+use crate::analysis::stats::mean_and_error;
 use crate::app::run::{Progress, panel_steps, render_run, run};
 use crate::config::Config;
 use crate::config::presets::preset;
-use crate::validation::stats::mean_and_error;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 

@@ -74,13 +74,13 @@
 //! Area-weighted averages of the cell fields over arbitrary output bins,
 //! including bins in the walls, written atomically.
 //!
-//! # Runs from a DPD configuration ([`run_continuum`])
+//! # Runs from a DPD configuration (`crate::app::continuum::run_continuum`)
 //! `biofilm-dpd continuum <PRESET|FILE>`: parameters from the configuration
 //! ([`ContinuumParams::from_config`]: nu and D the measured DPD values
 //! [`NU_MEASURED`], [`D_MEASURED`], cells of [`RUN_CELL`]), the DPD's
-//! inoculation sites ([`inoculum`]), flow updates every
-//! [`FLOW_UPDATE_INTERVAL`], field files at the DPD run's output steps on
-//! its bins ([`output_bins`]).
+//! inoculation sites (`inoculum`), flow updates every
+//! `FLOW_UPDATE_INTERVAL`, field files at the DPD run's output steps on
+//! its bins (`output_bins`).
 //!
 //! # Verification ([`verify`])
 //! Plane Poiseuille, manufactured solution for the steady ADR operator,
@@ -93,7 +93,6 @@ mod growth;
 mod linalg;
 mod output;
 mod params;
-mod run;
 mod transport;
 pub mod verify;
 
@@ -102,7 +101,6 @@ pub use grid::{CellKind, Grid, Mask, semicircle_mound};
 pub use growth::{GrowthRun, Snapshot, SpreadStats, grow, grow_biomass, spread_biomass};
 pub use output::{BinGrid, BinRow, FIELD_CSV_HEADER, bin_fields, write_field_csv};
 pub use params::{Advection, ContinuumParams, D_MEASURED, NU_MEASURED, RUN_CELL};
-pub use run::{ContinuumRunSummary, FLOW_UPDATE_INTERVAL, inoculum, output_bins, run_continuum};
 pub use transport::{
     SubstrateBudget, SubstrateReport, SubstrateStepper, monod_consumption, solve_substrate_steady, substrate_budget,
 };

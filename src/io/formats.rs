@@ -29,9 +29,9 @@
 //! series.
 
 use crate::analysis::fields::FieldAccumulator;
-use crate::engine::domain::Domain;
 use crate::io::output::write_atomic;
 use crate::particles::{ParticleKind, Particles, SCALARS};
+use crate::sim::Domain;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 

@@ -14,7 +14,7 @@ use std::borrow::Cow;
 use crate::biology::inoculation::convert_to_biofilm;
 use crate::config::{BoxKind, Config};
 use crate::engine::cells::CellList;
-use crate::engine::domain::Domain;
+pub use crate::engine::domain::Domain;
 use crate::engine::neighbours::PairList;
 use crate::engine::pass::{PassSettings, Workspace};
 use crate::engine::rng::Stream;

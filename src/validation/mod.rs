@@ -8,7 +8,6 @@
 //! beside the values it is compared with in its `quantity` text.
 
 mod cases;
-pub mod stats;
 
 use serde::{Deserialize, Serialize};
 

@@ -1,6 +1,7 @@
 //! The `crossval` case: the DPD model against the continuum solver for a fixed biofilm mound.
 
 use crate::analysis::fields::{Bin, FieldAccumulator};
+use crate::analysis::stats::mean_and_error;
 use crate::config::presets::preset;
 use crate::continuum::{
     BinGrid, BinRow, CellKind, ContinuumParams, D_MEASURED, FlowField, Grid, Mask, NU_MEASURED, bin_fields,
@@ -8,7 +9,6 @@ use crate::continuum::{
 };
 use crate::particles::ParticleKind;
 use crate::sim::Simulation;
-use crate::validation::stats::mean_and_error;
 use crate::validation::{Measurement, measured, param};
 
 /// Geometry of the cross-validation mound.

@@ -17,10 +17,10 @@ mod trends;
 
 pub(super) use crate::analysis::fields::FieldAccumulator;
 pub(super) use crate::analysis::observables::Observables;
+pub(super) use crate::analysis::stats::{block_means, fit_parabola, mean_and_error};
 pub(super) use crate::config::presets::preset;
 pub(super) use crate::config::{Config, WallRule};
 pub(super) use crate::sim::Simulation;
-pub(super) use crate::validation::stats::{block_means, fit_parabola, mean_and_error};
 pub(super) use crate::validation::{Measurement, measured, param, param_list};
 
 /// Runs case `name` with the size table `size`.

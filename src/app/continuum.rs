@@ -6,13 +6,9 @@ use std::time::Instant;
 
 use rand::RngExt;
 
-use super::flow::solve_flow;
-use super::grid::{CellKind, Grid, Mask};
-use super::growth::grow;
-use super::output::{BinGrid, write_field_csv};
-use super::params::ContinuumParams;
 use crate::app::run::{output_steps, step_file};
 use crate::config::Config;
+use crate::continuum::{BinGrid, CellKind, ContinuumParams, Grid, Mask, grow, solve_flow, write_field_csv};
 use crate::engine::rng::{Stream, setup_rng};
 use crate::io::output::write_atomic;
 
