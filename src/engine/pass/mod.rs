@@ -34,6 +34,7 @@ use crossbeam_utils::CachePadded;
 
 use batch::{SharedSums, hull, overlap};
 use duo::{Duo, DuoCounts, Meet, Share};
+use loops::SlotReads;
 pub use model::{DIM, KindPairs, LaneResults, Lanes, MAX_KINDS, Pair, PairModel, PairResult, kind_pair};
 use worker::{Job, Worker, run_worker_dispatch};
 
@@ -181,7 +182,8 @@ pub fn pair_pass<'a, const S: usize, P: Store<'a>, M: PairModel<S>, R: Send + De
     let vel = (SharedSlice::new(vel.0), SharedSlice::new(vel.1));
     let rates = rates.map(SharedSlice::new);
     let ((x, y), stored_forces, kinds) = (p.positions(), p.forces(), p.kinds());
-    let reads = worker::Particles { id: p.ids(), kind: kinds, x, y, vel, scalars: scalars.map(|c| p.scalar(c)) };
+    let scalars = scalars.map(|c| p.scalar(c));
+    let reads = SlotReads { id: p.ids(), kind: kinds, x, y, vel, scalars, records: &[], traits: &[] };
     // Worker k hands its sums over to the chunks once its pass is done.
     // (Each in its own cache line: the worker writes it once, the others poll it.)
     let handed: ArrayVec<CachePadded<Handoff<SharedSums>>, MAX_THREADS> =

@@ -11,7 +11,7 @@ use super::model::PairModel;
 use crate::engine::domain::Domain;
 use crate::engine::rng::LANES;
 use crate::engine::simd::Instructions;
-use crate::engine::state::{Kind, SharedSlice};
+use crate::engine::state::Kind;
 
 /// What one worker keeps from pass to pass: its sums and its scratch. Aligned to two cache
 /// lines, so that the workers of two threads share no line (each writes its batch length once
@@ -27,25 +27,13 @@ pub(super) struct Worker {
     traits: Vec<Traits>,
 }
 
-/// What the pass reads of the particles, as its threads share them.
-#[derive(Clone, Copy)]
-pub(super) struct Particles<'a, K, const S: usize> {
-    pub id: &'a [u32],
-    pub kind: &'a [K],
-    pub x: SharedSlice<'a, f64>,
-    pub y: SharedSlice<'a, f64>,
-    /// The velocities of the pass (in a step the integrator's predicted ones) [r_c / time].
-    pub vel: (SharedSlice<'a, f64>, SharedSlice<'a, f64>),
-    /// The carried scalars.
-    pub scalars: [SharedSlice<'a, f64>; S],
-}
-
 /// What one worker evaluates: its share of the blocks of its duo's segments of the pair list
 /// over the particles, with the model.
 pub(super) struct Job<'a, K, const S: usize, M> {
     pub share: Share<'a>,
     pub domain: &'a Domain,
-    pub p: Particles<'a, K, S>,
+    /// The particles (their records and traits empty: the worker writes them).
+    pub p: SlotReads<'a, K, S>,
     pub model: &'a M,
     pub s: &'a PassSettings,
 }
