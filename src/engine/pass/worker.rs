@@ -53,8 +53,7 @@ fn run_worker<L: SlotLoops, K: Kind, const S: usize, M: PairModel<S>>(worker: &m
         records.resize(n, Record::default());
         traits.resize(n, Traits::default());
     }
-    let arrays =
-        SlotReads { id: p.id, kind: p.kind, x: p.x, y: p.y, vel: p.vel, scalars: p.scalars, records: &[], traits: &[] };
+    let arrays = p;
     let mark_wrapped = model.needs_wrapped_x();
     let mut claims = share.claims();
     for blocks in claims.by_ref() {
