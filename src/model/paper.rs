@@ -62,12 +62,7 @@ pub struct PaperModel {
 }
 
 /// The particle kinds, by kind index.
-const KINDS: [ParticleKind; 3] = [ParticleKind::Fluid, ParticleKind::Biofilm, ParticleKind::Wall];
-
-/// The kind of kind index `k`, if it is one.
-fn kind_of(k: u8) -> Option<ParticleKind> {
-    KINDS.get(k as usize).copied()
-}
+const KINDS: [ParticleKind; ParticleKind::COUNT] = ParticleKind::ALL;
 
 impl PaperModel {
     /// The model of `table`, with substrate `exchange` (if any; across the periodic x boundary
@@ -75,7 +70,7 @@ impl PaperModel {
     pub fn new(table: &PairTable, exchange: Option<ExchangeParams>, exchange_across_x: bool, dt: f64) -> PaperModel {
         const { assert!(KINDS.len() <= MAX_KINDS) };
         let uniform = table.coefficients(ParticleKind::Fluid, ParticleKind::Fluid);
-        let of = |a: u8, b: u8| kind_of(a).zip(kind_of(b));
+        let of = |a: u8, b: u8| ParticleKind::from_index(a).zip(ParticleKind::from_index(b));
         for (p, q) in KINDS.iter().flat_map(|&p| KINDS.iter().map(move |&q| (p, q))) {
             let c = table.coefficients(p, q);
             assert!(c.gamma == uniform.gamma && c.sigma == uniform.sigma, "the model needs one gamma and sigma");
@@ -154,7 +149,7 @@ impl PairModel<1> for PaperModel {
 
     /// Walls: wall-wall pairs carry neither force (walls never move) nor substrate.
     fn silent(&self) -> KindSet {
-        KindSet::of(|k| kind_of(k) == Some(ParticleKind::Wall))
+        KindSet::of(|k| ParticleKind::from_index(k) == Some(ParticleKind::Wall))
     }
 
     fn pair(&self, p: &Pair<1>) -> PairResult<1> {

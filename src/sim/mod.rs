@@ -12,9 +12,11 @@ pub mod step;
 use std::borrow::Cow;
 
 use crate::biology::inoculation::convert_to_biofilm;
+use crate::biology::reaction::Reacted;
 use crate::config::{BoxKind, Config};
 use crate::engine::cells::CellList;
 pub use crate::engine::domain::Domain;
+use crate::engine::fixed::from_fine;
 use crate::engine::neighbours::PairList;
 use crate::engine::pass::{PassSettings, Workspace};
 use crate::engine::rng::Stream;
@@ -41,6 +43,15 @@ pub struct Budget {
     pub biomass_discarded: f64,
     /// Net biomass grown (Eq. 20 over all biofilm particles, decay included).
     pub biomass_grown: f64,
+}
+
+impl Budget {
+    /// Adds what the reactions of a step did (exact sums of its terms).
+    pub fn add_reactions(&mut self, reacted: &Reacted) {
+        self.substrate_consumed += from_fine(reacted.consumed);
+        self.substrate_clamped += from_fine(reacted.clamped);
+        self.biomass_grown += from_fine(reacted.grown);
+    }
 }
 
 /// A running simulation.

@@ -209,10 +209,7 @@ impl Simulation {
             self.step_failure = after.failure.clone();
             let reacted = after.reacted;
             if self.exchange.is_some() {
-                let b = &mut self.budget;
-                b.substrate_consumed += from_fine(reacted.consumed);
-                b.substrate_clamped += from_fine(reacted.clamped);
-                b.biomass_grown += from_fine(reacted.grown);
+                self.budget.add_reactions(&reacted);
                 max_biomass = Some(reacted.max_biomass);
             }
             for rule in Rule::of(Phase::BetweenSteps) {
@@ -387,10 +384,7 @@ impl Simulation {
     pub fn transport_and_react(&mut self, dt: f64) {
         let p = &mut self.particles;
         let reacted = Reaction::new(&self.config.biofilm, dt).react(&p.kind, &self.rate, &mut p.c_s, &mut p.c_b);
-        let b = &mut self.budget;
-        b.substrate_consumed += from_fine(reacted.consumed);
-        b.substrate_clamped += from_fine(reacted.clamped);
-        b.biomass_grown += from_fine(reacted.grown);
+        self.budget.add_reactions(&reacted);
         self.spread(reacted);
     }
 
