@@ -8,8 +8,8 @@ pub const DIM: usize = 2;
 /// The cut-off radius r_c of every pair interaction, the unit of length (reduced DPD units).
 pub const R_C: f64 = 1.0;
 
-/// The simulation box: along each axis a the coordinates lie in [origin[a], origin[a] +
-/// length[a]), periodic or bounded (in the channel: x periodic, the inlet/outlet plane; y bounded
+/// The simulation box: along each axis a the coordinates lie in `[origin[a], origin[a] +
+/// length[a])`, periodic or bounded (in the channel: x periodic, the inlet/outlet plane; y bounded
 /// by the frozen walls, whose layers lie inside the box).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Domain<const D: usize = DIM> {

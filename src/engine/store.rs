@@ -1,4 +1,4 @@
-//! The particle store generated from one list of fields: [`particle_fields!`] takes the kind type
+//! The particle store generated from one list of fields: [`crate::particle_fields!`] takes the kind type
 //! and the carried scalars, and writes the struct of arrays (`Particles`), its chunk views
 //! (`Chunk`), its views shared by the threads of a phase (`SharedParticles`), the permutation of
 //! storage, the fields by name (for checkpoints and the particle CSV) and the engine's traits
