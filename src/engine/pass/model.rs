@@ -10,15 +10,13 @@
 //! force on a is `force` e, on b its negative); `exchange[s]` is the rate of scalar s flowing into
 //! a (b receives its negative). Noise words are a pure function of (seed, stream, step, ids).
 
+pub use crate::engine::domain::DIM;
 pub use crate::engine::rng::LANES;
 use crate::engine::state::KindSet;
 pub use crate::engine::state::MAX_KINDS;
 
 /// Pairs of kinds: the pair of kinds (a, b) has index [`kind_pair`]`(a, b)` below this.
 pub const KIND_PAIRS: usize = MAX_KINDS * MAX_KINDS;
-
-/// Dimensions of space.
-pub const DIM: usize = 2;
 
 /// The index of the pair of kinds (`a`, `b`) (kind indices below [`MAX_KINDS`]) in a
 /// [`KindPairs`] table: `MAX_KINDS a + b`.
