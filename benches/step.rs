@@ -10,10 +10,10 @@
 //! - `neighbour_build`: a full rebuild of the Verlet pair list (`PairList::update` after
 //!   `invalidate`; the cell list of width r_c + skin and the pair search). A run rebuilds every
 //!   few steps (the run summary prints how often), so this is not paid every step;
-//! - `pair_forces`: `interactions::pair_pass` without substrate (`poiseuille` state; the
+//! - `pair_forces`: `engine::pass::pair_pass` without substrate (`poiseuille` state; the
 //!   reduction of the per-thread sums included, no body force), in the widest instruction set
 //!   the CPU offers (printed with the system's size);
-//! - `pair_forces_exchange`: `pair_pass` with `ExchangeParams::new(3.3, 0.0)` (`fig2` state,
+//! - `pair_forces_exchange`: `pair_pass` with the `fig2` simulation's own model (exchange lambda 3.3, no fluctuations; `fig2` state,
 //!   substrate on); the substrate exchange costs the difference;
 //! - `integrate`: `integrate::predict` followed by `integrate::correct` on all particles as
 //!   one chunk (with the forces held fixed, so velocities drift; the arithmetic is the same

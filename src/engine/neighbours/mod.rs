@@ -33,7 +33,7 @@ use crate::engine::team::{FromBothEnds, MAX_THREADS};
 
 /// Entries per block of a segment: the pair pass reads a segment in blocks of this many entries
 /// (the block is its unit of work, which the two workers of a pair of segments share out, see
-/// `interactions::pair_pass`), and the build records the slots each block touches.
+/// `engine::pass::pair_pass`), and the build records the slots each block touches.
 pub const BLOCK: usize = 512;
 
 /// The pairs whose half-stencil home cell lies in one block of cells: one thread builds it
