@@ -37,10 +37,12 @@ pub struct Observables {
     pub biomass_grown: f64,
     /// Biomass discarded by spreading since the start.
     pub biomass_discarded: f64,
+    /// Biomass lost to decay since the start (included in `biomass_grown`).
+    pub biomass_decayed: f64,
 }
 
 /// CSV header matching [`Observables::csv_row`].
-pub const HEADER: &str = "step,time,temperature,kinetic_energy,momentum_x,momentum_y,substrate_total,biomass_total,biofilm_count,substrate_inflow,substrate_consumed,substrate_clamped,biomass_grown,biomass_discarded";
+pub const HEADER: &str = "step,time,temperature,kinetic_energy,momentum_x,momentum_y,substrate_total,biomass_total,biofilm_count,substrate_inflow,substrate_consumed,substrate_clamped,biomass_grown,biomass_discarded,biomass_decayed";
 
 impl Observables {
     /// Measures the current state.
@@ -99,13 +101,14 @@ impl Observables {
             substrate_clamped: b.substrate_clamped,
             biomass_grown: b.biomass_grown,
             biomass_discarded: b.biomass_discarded,
+            biomass_decayed: b.biomass_decayed,
         }
     }
 
     /// The row as CSV (no newline).
     pub fn csv_row(&self) -> String {
         format!(
-            "{},{:.6},{:.6},{:.6},{:.6e},{:.6e},{:.6},{:.6},{},{:.6},{:.6},{:.6e},{:.6},{:.6}",
+            "{},{:.6},{:.6},{:.6},{:.6e},{:.6e},{:.6},{:.6},{},{:.6},{:.6},{:.6e},{:.6},{:.6},{:.6}",
             self.step,
             self.time,
             self.temperature,
@@ -119,7 +122,8 @@ impl Observables {
             self.substrate_consumed,
             self.substrate_clamped,
             self.biomass_grown,
-            self.biomass_discarded
+            self.biomass_discarded,
+            self.biomass_decayed
         )
     }
 }

@@ -10,7 +10,8 @@
 
 use crate::biology::kinetics;
 use crate::biology::kinetics::monod_uptake;
-use crate::config::Biofilm;
+use crate::biology::spreading;
+use crate::config::{Biofilm, KineticsRule};
 use crate::engine::fixed::to_fine;
 use crate::particles::ParticleKind;
 
@@ -27,6 +28,10 @@ pub struct Reaction {
     k4: f64,
     /// Whether the biomass grows and decays (Eq. 20); otherwise only the sink acts.
     grow_biomass: bool,
+    /// How the sink and growth are integrated over the step.
+    kinetics: KineticsRule,
+    /// The biomass above which a particle gives (1, or 1 + the quantum of the `quantum` rule).
+    threshold: f64,
     /// The time step [time].
     dt: f64,
 }
@@ -35,13 +40,16 @@ pub struct Reaction {
 /// the largest biomass left on a biofilm particle.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Reacted {
-    /// Substrate taken up by biofilm (Monod sink), added by clamping c_s at 0, and biomass grown
-    /// (net of decay) [fine units of c_s and c_b].
+    /// Substrate taken up by biofilm (Monod sink), added by clamping c_s at 0, biomass grown
+    /// (net of decay) and the decay in it [fine units of c_s and c_b].
     pub consumed: i128,
     pub clamped: i128,
     pub grown: i128,
+    pub decayed: i128,
     /// The largest c_b of a biofilm particle after the update (0 without biofilm).
     pub max_biomass: f64,
+    /// The biomass above which a particle gives ([`Reaction::threshold`]).
+    pub threshold: f64,
 }
 
 impl Reacted {
@@ -51,20 +59,35 @@ impl Reacted {
             consumed: self.consumed + other.consumed,
             clamped: self.clamped + other.clamped,
             grown: self.grown + other.grown,
+            decayed: self.decayed + other.decayed,
             max_biomass: self.max_biomass.max(other.max_biomass),
+            threshold: self.threshold.max(other.threshold),
         }
     }
 
-    /// Whether some biofilm particle has biomass to give (c_b > 1, Sec. II.B).
+    /// Whether some biofilm particle has biomass to give (above the threshold, Sec. II.B).
     pub fn gives(&self) -> bool {
-        self.max_biomass > 1.0
+        self.max_biomass > self.threshold
     }
 }
 
 impl Reaction {
     /// The kinetics of `biofilm` over steps of `dt` [time].
     pub fn new(biofilm: &Biofilm, dt: f64) -> Reaction {
-        Reaction { k2: biofilm.k2, k3: biofilm.k3, k4: biofilm.k4, grow_biomass: biofilm.grow_biomass, dt }
+        Reaction {
+            k2: biofilm.k2,
+            k3: biofilm.k3,
+            k4: biofilm.k4,
+            grow_biomass: biofilm.grow_biomass,
+            kinetics: biofilm.kinetics,
+            threshold: spreading::threshold(biofilm),
+            dt,
+        }
+    }
+
+    /// The biomass above which a particle gives (Sec. II.B; [`spreading::threshold`]).
+    pub fn threshold(&self) -> f64 {
+        self.threshold
     }
 
     /// Step 5 on the particles of `kind` with concentrations `c_s`, `c_b` and the exchange rates
@@ -74,8 +97,8 @@ impl Reaction {
     pub fn react(&self, kind: &[ParticleKind], rate: &[f64], c_s: &mut [f64], c_b: &mut [f64]) -> Reacted {
         let n = kind.len();
         let (rate, c_s, c_b) = (&rate[..n], &mut c_s[..n], &mut c_b[..n]);
-        let Reaction { k2, k3, k4, grow_biomass, dt } = *self;
-        let mut out = Reacted::default();
+        let Reaction { k2, k3, k4, grow_biomass, kinetics, threshold, dt } = *self;
+        let mut out = Reacted { threshold, ..Reacted::default() };
         for k in 0..n {
             if kind[k] == ParticleKind::Wall {
                 continue;
@@ -86,13 +109,22 @@ impl Reaction {
                 c = 0.0;
             }
             if kind[k] == ParticleKind::Biofilm {
-                let (c_new, consumed) = monod_uptake(c, c_b[k], k2, k4, dt);
-                out.consumed += to_fine(consumed);
-                c = c_new;
-                if grow_biomass {
-                    let grown = kinetics::grow(c_b[k], c, k2, k3, dt);
-                    out.grown += to_fine(grown - c_b[k]);
-                    c_b[k] = grown;
+                if grow_biomass && kinetics == KineticsRule::Coupled {
+                    let u = kinetics::uptake_and_grow(c, c_b[k], k2, k3, k4, dt);
+                    out.consumed += to_fine(u.consumed);
+                    out.grown += to_fine(u.c_b - c_b[k]);
+                    out.decayed += to_fine(u.decayed);
+                    (c, c_b[k]) = (u.c_s, u.c_b);
+                } else {
+                    let (c_new, consumed) = monod_uptake(c, c_b[k], k2, k4, dt);
+                    out.consumed += to_fine(consumed);
+                    c = c_new;
+                    if grow_biomass {
+                        let grown = kinetics::grow(c_b[k], c, k2, k3, dt);
+                        out.grown += to_fine(grown - c_b[k]);
+                        out.decayed += to_fine(kinetics::decay_of_grow(c_b[k], c, k2, k3, dt));
+                        c_b[k] = grown;
+                    }
                 }
                 out.max_biomass = out.max_biomass.max(c_b[k]);
             }
@@ -101,12 +133,13 @@ impl Reaction {
         out
     }
 
-    /// Whether no biofilm particle can pass c_b = 1 (and so give biomass) in one step of
+    /// Whether no biofilm particle can pass the threshold (and so give biomass) in one step of
     /// [`Self::react`] when none holds more than `max_biomass`: Eq. (20) multiplies c_b by
-    /// exp(dt [c_s / (k2 + c_s) - k3]) < exp(dt (1 - k3)) for any c_s >= 0.
+    /// exp(dt [c_s / (k2 + c_s) - k3]) < exp(dt (1 - k3)) for any c_s >= 0, in the split step; the
+    /// coupled step grows c_b by less, since the c_s it grows with only falls over the step.
     pub fn cannot_give(&self, max_biomass: f64) -> bool {
         let factor = if self.grow_biomass { (self.dt * (1.0 - self.k3)).exp().max(1.0) } else { 1.0 };
-        max_biomass * factor * (1.0 + GROWTH_MARGIN) <= 1.0
+        max_biomass * factor * (1.0 + GROWTH_MARGIN) <= self.threshold
     }
 }
 

@@ -1,11 +1,31 @@
-//! Spreading of excess biomass (Sec. II.B): a biofilm particle above c_b = 1 keeps 1 and gives
-//! the excess to its nearest fluid neighbour within r_c, which becomes biofilm.
+//! Spreading of excess biomass (Sec. II.B): a biofilm particle above its threshold gives biomass
+//! to its nearest fluid neighbour within r_c, which becomes biofilm. The rules
+//! ([`SpreadingRule`]) differ in the threshold and the amount: the paper's gives the excess above
+//! c_b = 1 at every step, `quantum` lets the excess grow to a quantum first, `divide` halves the
+//! giver's biomass.
 
 use super::inoculation::convert_to_biofilm;
+use crate::config::{Biofilm, SpreadingRule};
 use crate::engine::cells::CellList;
 use crate::engine::domain::Domain;
 use crate::engine::domain::R_C;
 use crate::particles::{ParticleKind, Particles};
+
+/// The biomass above which a particle of `biofilm` gives: 1 (c_bm), or 1 + the quantum.
+pub fn threshold(biofilm: &Biofilm) -> f64 {
+    match biofilm.spreading {
+        SpreadingRule::Paper | SpreadingRule::Divide => 1.0,
+        SpreadingRule::Quantum => 1.0 + biofilm.spreading_quantum,
+    }
+}
+
+/// What a giver with biomass `c_b` keeps under `rule` when a fluid neighbour takes the rest.
+fn kept(rule: SpreadingRule, c_b: f64) -> f64 {
+    match rule {
+        SpreadingRule::Paper | SpreadingRule::Quantum => 1.0,
+        SpreadingRule::Divide => 0.5 * c_b,
+    }
+}
 
 /// Outcome of one spreading pass.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -16,24 +36,31 @@ pub struct Spreading {
     pub discarded: f64,
 }
 
-/// The particles that spread this step: every biofilm particle with c_b > 1, as (id, slot) in
-/// order of id, into `givers` (whose contents are replaced).
-pub fn givers(p: &Particles, givers: &mut Vec<(u32, usize)>) {
+/// The particles that spread this step: every biofilm particle with c_b above `threshold`, as
+/// (id, slot) in order of id, into `givers` (whose contents are replaced).
+pub fn givers(p: &Particles, threshold: f64, givers: &mut Vec<(u32, usize)>) {
     givers.clear();
-    givers.extend((0..p.len()).filter(|&s| p.kind[s] == ParticleKind::Biofilm && p.c_b[s] > 1.0).map(|s| (p.id[s], s)));
+    givers.extend(
+        (0..p.len()).filter(|&s| p.kind[s] == ParticleKind::Biofilm && p.c_b[s] > threshold).map(|s| (p.id[s], s)),
+    );
     givers.sort_unstable();
 }
 
-/// Spreading (Sec. II.B): every particle of `givers` (from [`givers`]), in order of id, keeps 1
-/// and gives the excess to the nearest fluid particle within r_c (ties by id), which becomes
-/// biofilm; with no fluid particle in range the excess is discarded and counted. `cells` must be
-/// built for the current positions. Converted particles are not fluid any more for later events
-/// of the pass.
-pub fn spread(p: &mut Particles, cells: &CellList, domain: &Domain, givers: &[(u32, usize)], fixed: bool) -> Spreading {
+/// Spreading (Sec. II.B) by `rule`: every particle of `givers` (from [`givers`]), in order of id,
+/// gives to the nearest fluid particle within r_c (ties by id), which becomes biofilm: the paper's
+/// and the quantum rule keep 1 and give the rest, division gives half. With no fluid particle in
+/// range the giver keeps 1 and the excess is discarded and counted. `cells` must be built for the
+/// current positions. Converted particles are not fluid any more for later events of the pass.
+pub fn spread(
+    p: &mut Particles,
+    cells: &CellList,
+    domain: &Domain,
+    givers: &[(u32, usize)],
+    rule: SpreadingRule,
+    fixed: bool,
+) -> Spreading {
     let mut out = Spreading::default();
     for &(_, s) in givers {
-        let excess = p.c_b[s] - 1.0;
-        p.c_b[s] = 1.0;
         let mut best: Option<(f64, u32, usize)> = None;
         for t in cells.neighbourhood(p.x[s], p.y[s]) {
             let t = t as usize;
@@ -56,10 +83,15 @@ pub fn spread(p: &mut Particles, cells: &CellList, domain: &Domain, givers: &[(u
         }
         match best {
             Some((_, _, t)) => {
-                convert_to_biofilm(p, t, excess, fixed);
+                let keep = kept(rule, p.c_b[s]);
+                convert_to_biofilm(p, t, p.c_b[s] - keep, fixed);
+                p.c_b[s] = keep;
                 out.converted += 1;
             }
-            None => out.discarded += excess,
+            None => {
+                out.discarded += p.c_b[s] - 1.0;
+                p.c_b[s] = 1.0;
+            }
         }
     }
     out

@@ -179,6 +179,44 @@ pub struct Biofilm {
     /// Whether Eq. (20) updates c_b. `false` holds the biomass fixed (a fixed biofilm that only
     /// consumes substrate, as in the `penetration` validation case).
     pub grow_biomass: bool,
+    /// How excess biomass is handed on to a fluid neighbour (Sec. II.B).
+    pub spreading: SpreadingRule,
+    /// The biomass a `quantum` giver holds above c_b = 1 before it hands it on (dimensionless,
+    /// normalised by C_bm). Range: (0, 1].
+    pub spreading_quantum: f64,
+    /// How the Monod sink (Eq. 19) and growth (Eq. 20) are integrated over a step.
+    pub kinetics: KineticsRule,
+}
+
+/// The spreading rule (Sec. II.B): when a biofilm particle gives biomass, and how much.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum SpreadingRule {
+    /// The paper's rule taken literally: at every step a particle above c_b = 1 keeps 1 and hands
+    /// the excess to its nearest fluid neighbour within r_c. The excess of one step is about
+    /// c_b mu dt, so conversions per time grow as 1 / dt: the rule has no limit as dt -> 0.
+    Paper,
+    /// The excess stays on the giver until it holds 1 + `spreading_quantum`; then the giver keeps
+    /// 1 and hands on the rest (a fixed quantum, up to the overshoot of one step).
+    Quantum,
+    /// Division, as in individual-based models when a cell reaches its maximum mass: a particle
+    /// above c_b = 1 shares its biomass equally with its nearest fluid neighbour.
+    Divide,
+}
+
+/// The integration of the sink and growth of one biofilm particle over a step (after the
+/// exchange of Eq. 19 has updated its c_s).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum KineticsRule {
+    /// One after the other: the Monod sink implicit with the rate linearised at the start of the
+    /// step, then Eq. (20) exactly with the new c_s held fixed. First order in dt, and stiff
+    /// when dt k4 c_b / k2 is not small (1.14 at k4 = 10, dt = 0.01).
+    Split,
+    /// Together: the growth part of Eq. (20) is the sink divided by k4, so c_s + k4 c_b is
+    /// conserved and the pair is solved exactly over the step (a scalar equation, by
+    /// safeguarded Newton); decay by halves before and after (Strang splitting).
+    Coupled,
 }
 
 /// Initial flow of the fluid.
@@ -299,6 +337,9 @@ impl Default for Biofilm {
             s_bw: 37.5,
             r_0_bw: 0.75,
             grow_biomass: true,
+            spreading: SpreadingRule::Paper,
+            spreading_quantum: 0.5,
+            kinetics: KineticsRule::Split,
         }
     }
 }

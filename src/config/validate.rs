@@ -124,6 +124,12 @@ impl Config {
             b.initial_biomass,
             "(0, 1]",
         )?;
+        require(
+            b.spreading_quantum.is_finite() && b.spreading_quantum > 0.0 && b.spreading_quantum <= 1.0,
+            "biofilm.spreading_quantum",
+            b.spreading_quantum,
+            "(0, 1]",
+        )?;
         require(b.s_bb.is_finite() && b.s_bb >= 0.0, "biofilm.s_bb", b.s_bb, ">= 0")?;
         require(b.s_bw.is_finite() && b.s_bw >= 0.0, "biofilm.s_bw", b.s_bw, ">= 0")?;
         require(b.r_e.is_finite() && b.r_e > 0.0 && b.r_e < b.r_0, "biofilm.r_e", b.r_e, "(0, biofilm.r_0)")?;

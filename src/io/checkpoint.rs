@@ -32,6 +32,9 @@ pub struct Checkpoint {
     pub inoculated: bool,
     /// Budget totals (bits of inflow, consumed, clamped, discarded, grown).
     pub budget: [u64; 5],
+    /// Bits of the decayed biomass budget (absent in older checkpoints: 0).
+    #[serde(default)]
+    pub decayed: u64,
     /// Particle ids, in storage order.
     pub id: Vec<u32>,
     /// Particle kinds (0 fluid, 1 biofilm, 2 wall).
@@ -80,6 +83,7 @@ impl Checkpoint {
                 b.biomass_grown,
             ]
             .map(f64::to_bits),
+            decayed: b.biomass_decayed.to_bits(),
             id: p.id.clone(),
             kind: p.kind.iter().map(|&k| k as u8).collect(),
             fields: p.float_fields().into_iter().map(|(name, v)| (name.to_string(), bits(v))).collect(),
@@ -144,6 +148,7 @@ impl Checkpoint {
             substrate_clamped: clamped,
             biomass_discarded: discarded,
             biomass_grown: grown,
+            biomass_decayed: f64::from_bits(self.decayed),
         };
         Ok(Simulation::resume(config, particles, self.step, budget, self.inoculated))
     }

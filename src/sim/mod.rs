@@ -43,6 +43,9 @@ pub struct Budget {
     pub biomass_discarded: f64,
     /// Net biomass grown (Eq. 20 over all biofilm particles, decay included).
     pub biomass_grown: f64,
+    /// The decay in it (the -k3 c_b term of Eq. 20): biomass grown before decay is
+    /// `biomass_grown + biomass_decayed`.
+    pub biomass_decayed: f64,
 }
 
 impl Budget {
@@ -51,6 +54,7 @@ impl Budget {
         self.substrate_consumed += from_fine(reacted.consumed);
         self.substrate_clamped += from_fine(reacted.clamped);
         self.biomass_grown += from_fine(reacted.grown);
+        self.biomass_decayed += from_fine(reacted.decayed);
     }
 }
 

@@ -396,13 +396,14 @@ impl Simulation {
         }
         // Spreading needs the cell list of the current positions.
         let p = &mut self.particles;
-        spreading::givers(p, &mut self.spread_scratch);
+        spreading::givers(p, reacted.threshold, &mut self.spread_scratch);
         if !self.cells_current {
             self.cells.build(&p.x, &p.y);
             self.cells_current = true;
         }
         let fixed = !self.mobility.biofilm_moves;
-        let s = spreading::spread(p, &self.cells, &self.domain, &self.spread_scratch, fixed);
+        let rule = self.config.biofilm.spreading;
+        let s = spreading::spread(p, &self.cells, &self.domain, &self.spread_scratch, rule, fixed);
         self.budget.biomass_discarded += s.discarded;
         true
     }
