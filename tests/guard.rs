@@ -4,8 +4,8 @@
 //! leave every hash unchanged; a change of the physics or of the random streams shows up as a
 //! reviewed snapshot diff.
 
-use biofilm_dpd::config::Config;
 use biofilm_dpd::config::presets::preset;
+use biofilm_dpd::config::{Config, KineticsRule, SpreadingRule};
 use biofilm_dpd::io::provenance::fnv1a64;
 use biofilm_dpd::particles::ParticleKind;
 use biofilm_dpd::sim::Simulation;
@@ -69,10 +69,14 @@ fn guarded(config: &Config, prepare: impl Fn(&mut Simulation) + Sync) -> String 
     lines.join("\n")
 }
 
-/// The growth preset `name`, inoculated after one time unit of flow (walls relaxed as in a run).
+/// The growth preset `name`, inoculated after one time unit of flow (walls relaxed as in a run),
+/// with the paper's literal spreading rule and the split kinetics, so that the hashes stay those of
+/// the engine they guard whatever the defaults of the model.
 fn inoculated_after_one(name: &str) -> Config {
     let mut c = preset(name).expect("preset");
     c.run.equilibration = 1.0;
+    c.biofilm.spreading = SpreadingRule::Paper;
+    c.biofilm.kinetics = KineticsRule::Split;
     c
 }
 

@@ -52,6 +52,26 @@ pub struct Morphology {
     pub boundary_layer: f64,
 }
 
+/// The column of a particle at `x` among `columns` unit-wide columns.
+fn column(x: f64, domain: &Domain, columns: usize) -> usize {
+    ((x / domain.length[0] * columns as f64) as usize).min(columns - 1)
+}
+
+/// The biofilm height h(x) of every unit-wide column [r_c] (see the module header); `rho` is the
+/// number density [r_c^-2].
+pub fn column_heights(p: &Particles, domain: &Domain, rho: f64) -> Vec<f64> {
+    let columns = domain.length[0].round().max(1.0) as usize;
+    let mut height = vec![0.0f64; columns];
+    let half_spacing = 0.5 / rho.sqrt();
+    for k in 0..p.len() {
+        if p.kind[k] == ParticleKind::Biofilm {
+            let c = column(p.x[k], domain, columns);
+            height[c] = height[c].max(p.y[k].max(0.0) + half_spacing);
+        }
+    }
+    height
+}
+
 impl Morphology {
     /// Measures the biofilm in `p` (with `cells` built for it) and the averaged field `bins`
     /// (row-major, `nx` columns) at `time`; `rho` is the number density [r_c^-2].
@@ -64,17 +84,14 @@ impl Morphology {
         nx: usize,
         rho: f64,
     ) -> Morphology {
-        let columns = domain.length[0].round().max(1.0) as usize;
-        let column_of = |x: f64| ((x / domain.length[0] * columns as f64) as usize).min(columns - 1);
-        let mut height = vec![0.0f64; columns];
-        let half_spacing = 0.5 / rho.sqrt();
+        let height = column_heights(p, domain, rho);
+        let columns = height.len();
+        let column_of = |x: f64| column(x, domain, columns);
         let (mut count, mut biomass) = (0usize, 0.0);
         for k in 0..p.len() {
             if p.kind[k] == ParticleKind::Biofilm {
                 count += 1;
                 biomass += p.c_b[k];
-                let c = column_of(p.x[k]);
-                height[c] = height[c].max(p.y[k].max(0.0) + half_spacing);
             }
         }
         let mut m = Morphology { time, biofilm_count: count, biomass, ..Default::default() };

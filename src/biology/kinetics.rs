@@ -95,12 +95,54 @@ pub fn uptake_exactly(c_s: f64, c_b: f64, k2: f64, k4: f64, dt: f64) -> f64 {
     c_s * z.exp()
 }
 
+/// The substrate left after `dt` [time] of the Monod sink of Eq. (19) with c_b held fixed (a
+/// biofilm that does not grow): separating variables, k2 ln(c_s' / c_s) + c_s' - c_s = -k4 c_b dt,
+/// in z = ln(c_s' / c_s) the root of the increasing, convex F(z) = k2 z + c_s expm1(z) + k4 c_b dt,
+/// which lies in [-k4 c_b dt / k2, 0]; Newton from z = 0 approaches it from above.
+pub fn uptake_fixed(c_s: f64, c_b: f64, k2: f64, k4: f64, dt: f64) -> f64 {
+    let sink = k4 * c_b * dt;
+    if !(c_s > 0.0 && sink > 0.0) {
+        return c_s;
+    }
+    let mut z = 0.0f64;
+    for _ in 0..100 {
+        let next = z - (k2 * z + c_s * z.exp_m1() + sink) / (k2 + c_s * z.exp());
+        let done = (next - z).abs() <= 1e-15 * next.abs().max(1e-300);
+        z = next.max(-sink / k2);
+        if done {
+            break;
+        }
+    }
+    c_s * z.exp()
+}
+
 /// The decay part of Eq. (20) over one step of [`grow`], k3 times the integral of c_b over the step
 /// (c_b = c_b0 exp(x t / dt) with x = dt [c_s / (k2 + c_s) - k3]): k3 c_b0 dt expm1(x) / x.
 pub fn decay_of_grow(c_b: f64, c_s: f64, k2: f64, k3: f64, dt: f64) -> f64 {
     let x = dt * (c_s / (k2 + c_s) - k3);
     let integral = if x.abs() > 1e-300 { x.exp_m1() / x } else { 1.0 };
     k3 * c_b * dt * integral
+}
+
+/// Eqs. (19)-(20) of one biofilm particle without exchange by classical Runge-Kutta in `substeps`
+/// equal steps over `dt` [time]: (c_s, c_b) at the end. A reference for the one-step integrators,
+/// independent of them.
+pub fn runge_kutta(c_s: f64, c_b: f64, k2: f64, k3: f64, k4: f64, dt: f64, substeps: u32) -> (f64, f64) {
+    let f = |s: f64, b: f64| {
+        let m = s / (k2 + s);
+        (-k4 * b * m, b * (m - k3))
+    };
+    let h = dt / substeps as f64;
+    let (mut s, mut b) = (c_s, c_b);
+    for _ in 0..substeps {
+        let (a1, b1) = f(s, b);
+        let (a2, b2) = f(s + 0.5 * h * a1, b + 0.5 * h * b1);
+        let (a3, b3) = f(s + 0.5 * h * a2, b + 0.5 * h * b2);
+        let (a4, b4) = f(s + h * a3, b + h * b3);
+        s += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+        b += h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4);
+    }
+    (s, b)
 }
 
 /// The critical substrate concentration c_s^c = k2 k3 / (1 - k3) at which Eq. (20) neither grows
@@ -126,26 +168,6 @@ mod tests {
         assert_relative_eq!(consumed / 1e-6, monod_rate(0.5, 1.0, 0.0875, 2.0), max_relative = 1e-5);
     }
 
-    /// Eqs. (19)-(20) by classical Runge-Kutta in 10^5 substeps, the reference for the coupled step.
-    fn runge_kutta(c_s: f64, c_b: f64, k2: f64, k3: f64, k4: f64, dt: f64) -> (f64, f64) {
-        let f = |s: f64, b: f64| {
-            let m = s / (k2 + s);
-            (-k4 * b * m, b * (m - k3))
-        };
-        let n = 100_000;
-        let h = dt / n as f64;
-        let (mut s, mut b) = (c_s, c_b);
-        for _ in 0..n {
-            let (a1, b1) = f(s, b);
-            let (a2, b2) = f(s + 0.5 * h * a1, b + 0.5 * h * b1);
-            let (a3, b3) = f(s + 0.5 * h * a2, b + 0.5 * h * b2);
-            let (a4, b4) = f(s + h * a3, b + h * b3);
-            s += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
-            b += h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4);
-        }
-        (s, b)
-    }
-
     /// Without decay the coupled step is the exact solution (to 1e-12 against Runge-Kutta) for
     /// the paper's k4 and steps up to 10 times the default, where the split step is off by far
     /// more; with decay the Strang error stays below 1e-6 at dt = 0.01.
@@ -156,13 +178,13 @@ mod tests {
             for (c_s, c_b) in [(1.0, 1.0), (0.05, 0.7), (1e-4, 1.0), (0.3, 1e-3)] {
                 for dt in [0.001, 0.01, 0.1] {
                     let u = uptake_and_grow(c_s, c_b, k2, 0.0, k4, dt);
-                    let (s, b) = runge_kutta(c_s, c_b, k2, 0.0, k4, dt);
+                    let (s, b) = runge_kutta(c_s, c_b, k2, 0.0, k4, dt, 100_000);
                     assert_relative_eq!(u.c_s, s, max_relative = 1e-10, epsilon = 1e-14);
                     assert_relative_eq!(u.c_b, b, max_relative = 1e-12);
                     assert_eq!(u.consumed, c_s - u.c_s);
                     assert_eq!(u.decayed, 0.0);
                     let u = uptake_and_grow(c_s, c_b, k2, 0.09, k4, dt);
-                    let (s, b) = runge_kutta(c_s, c_b, k2, 0.09, k4, dt);
+                    let (s, b) = runge_kutta(c_s, c_b, k2, 0.09, k4, dt, 100_000);
                     let tol = if dt <= 0.01 { 1e-6 } else { 1e-3 };
                     assert_relative_eq!(u.c_s, s, max_relative = tol, epsilon = 1e-12);
                     assert_relative_eq!(u.c_b, b, max_relative = tol);
@@ -174,8 +196,32 @@ mod tests {
         // The split step at k4 = 10, dt = 0.01 and c_s = k2 misses the consumed substrate by far.
         let (s, b) = (0.0875, 1.0);
         let (split, _) = monod_uptake(s, b, 0.0875, 10.0, 0.01);
-        let (exact, _) = runge_kutta(s, b, 0.0875, 0.0, 10.0, 0.01);
+        let (exact, _) = runge_kutta(s, b, 0.0875, 0.0, 10.0, 0.01, 100_000);
         assert!(((split - exact) / (s - exact)).abs() > 0.05);
+    }
+
+    /// The uptake of a fixed biomass matches Runge-Kutta of the sink alone.
+    #[test]
+    fn fixed_biomass_uptake_is_exact() {
+        let k2 = 0.0875;
+        for (c_s, c_b, k4, dt) in
+            [(1.0, 1.0, 10.0, 0.01), (0.01, 1.0, 10.0, 0.1), (0.5, 0.3, 2.0, 0.001), (1e-6, 1.0, 5.0, 0.01)]
+        {
+            let n = 100_000;
+            let h = dt / n as f64;
+            let f = |s: f64| -k4 * c_b * s / (k2 + s);
+            let mut s = c_s;
+            for _ in 0..n {
+                let a1 = f(s);
+                let a2 = f(s + 0.5 * h * a1);
+                let a3 = f(s + 0.5 * h * a2);
+                let a4 = f(s + h * a3);
+                s += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+            }
+            assert_relative_eq!(uptake_fixed(c_s, c_b, k2, k4, dt), s, max_relative = 1e-10);
+        }
+        assert_eq!(uptake_fixed(0.0, 1.0, k2, 10.0, 0.01), 0.0);
+        assert_eq!(uptake_fixed(0.4, 0.0, k2, 10.0, 0.01), 0.4);
     }
 
     /// The decay part of the split step is k3 over the growth-and-decay rate of its net change.

@@ -115,6 +115,10 @@ impl Reaction {
                     out.grown += to_fine(u.c_b - c_b[k]);
                     out.decayed += to_fine(u.decayed);
                     (c, c_b[k]) = (u.c_s, u.c_b);
+                } else if kinetics == KineticsRule::Coupled {
+                    let c_new = kinetics::uptake_fixed(c, c_b[k], k2, k4, dt);
+                    out.consumed += to_fine(c - c_new);
+                    c = c_new;
                 } else {
                     let (c_new, consumed) = monod_uptake(c, c_b[k], k2, k4, dt);
                     out.consumed += to_fine(consumed);
@@ -153,7 +157,8 @@ mod tests {
     /// substrate and grows as Eq. (20) says; walls are left alone.
     #[test]
     fn one_step_by_kind() {
-        let c = Config::default();
+        let mut c = Config::default();
+        c.biofilm.kinetics = KineticsRule::Split;
         let r = Reaction::new(&c.biofilm, 0.01);
         let kind = [ParticleKind::Fluid, ParticleKind::Fluid, ParticleKind::Biofilm, ParticleKind::Wall];
         let rate = [2.0, -50.0, 1.0, 7.0];
@@ -170,6 +175,29 @@ mod tests {
         assert!((from_fine(out.grown) - (grown - 0.3)).abs() < 1e-20);
         assert_eq!(out.max_biomass, grown);
         assert_eq!((c_s[3], c_b[3]), (0.0, 0.0));
+    }
+
+    /// The coupled step: the biofilm particle's uptake and growth are those of
+    /// [`kinetics::uptake_and_grow`], its decay is counted, and without growth the sink is
+    /// [`kinetics::uptake_fixed`].
+    #[test]
+    fn one_coupled_step() {
+        let mut c = Config::default();
+        c.biofilm.kinetics = KineticsRule::Coupled;
+        let b = &c.biofilm;
+        let kind = [ParticleKind::Fluid, ParticleKind::Biofilm];
+        let rate = [2.0, 1.0];
+        let (mut c_s, mut c_b) = ([0.5, 0.4], [0.0, 0.3]);
+        let out = Reaction::new(b, 0.01).react(&kind, &rate, &mut c_s, &mut c_b);
+        let u = kinetics::uptake_and_grow(0.4 + 0.01, 0.3, b.k2, b.k3, b.k4, 0.01);
+        assert_eq!((c_s[1], c_b[1]), (u.c_s, u.c_b));
+        assert_eq!(from_fine(out.consumed), u.consumed);
+        assert_eq!(from_fine(out.decayed), u.decayed);
+        let mut fixed = c.biofilm.clone();
+        fixed.grow_biomass = false;
+        let (mut c_s, mut c_b) = ([0.5, 0.4], [0.0, 0.3]);
+        Reaction::new(&fixed, 0.01).react(&kind, &rate, &mut c_s, &mut c_b);
+        assert_eq!((c_s[1], c_b[1]), (kinetics::uptake_fixed(0.4 + 0.01 * 1.0, 0.3, b.k2, b.k4, 0.01), 0.3));
     }
 
     /// The budget of the particles reacted in pieces, in either order, is that of all at once.

@@ -184,7 +184,8 @@ pub struct Biofilm {
     /// The biomass a `quantum` giver holds above c_b = 1 before it hands it on (dimensionless,
     /// normalised by C_bm). Range: (0, 1].
     pub spreading_quantum: f64,
-    /// How the Monod sink (Eq. 19) and growth (Eq. 20) are integrated over a step.
+    /// How the Monod sink (Eq. 19) and growth (Eq. 20) are integrated over a step; `coupled` is the
+    /// default (accurate at any dt k4 / k2), `split` the scheme used before.
     pub kinetics: KineticsRule,
 }
 
@@ -215,7 +216,8 @@ pub enum KineticsRule {
     Split,
     /// Together: the growth part of Eq. (20) is the sink divided by k4, so c_s + k4 c_b is
     /// conserved and the pair is solved exactly over the step (a scalar equation, by
-    /// safeguarded Newton); decay by halves before and after (Strang splitting).
+    /// safeguarded Newton); decay by halves before and after (Strang splitting). Where the
+    /// biomass does not grow, the sink with c_b fixed is solved exactly.
     Coupled,
 }
 
@@ -339,7 +341,7 @@ impl Default for Biofilm {
             grow_biomass: true,
             spreading: SpreadingRule::Paper,
             spreading_quantum: 0.5,
-            kinetics: KineticsRule::Split,
+            kinetics: KineticsRule::Coupled,
         }
     }
 }

@@ -34,6 +34,7 @@ pub const SPECS: &[(&str, &str)] = &[
     spec!("trends"),
     spec!("continuum"),
     spec!("crossval"),
+    spec!("convergence"),
 ];
 
 /// One check of a case spec.
@@ -119,6 +120,8 @@ pub struct Row {
 pub struct Report {
     /// All rows, in case order.
     pub rows: Vec<Row>,
+    /// Tables some cases print beside their rows, in case order.
+    pub tables: Vec<String>,
 }
 
 impl Report {
@@ -134,7 +137,8 @@ impl Report {
 
     /// The report as a text table, ending with the line `N passed, N failed`.
     pub fn table(&self) -> String {
-        let mut out = format!(
+        let mut out: String = self.tables.iter().map(|t| format!("{t}\n")).collect();
+        out += &format!(
             "{:<12} {:<62} {:>24} {:>12} {:>10} {:<7} {}\n",
             "case", "quantity", "measured +- error", "expected", "tolerance", "verdict", "source"
         );
@@ -149,7 +153,11 @@ impl Report {
                 "{:<12} {:<62} {:>24} {:>12} {:>10} {:<7} {}\n",
                 r.case,
                 r.quantity,
-                format!("{:.5} +- {:.2e}", r.measured, r.error),
+                if r.measured == 0.0 || r.measured.abs() >= 1e-3 || !r.measured.is_finite() {
+                    format!("{:.5} +- {:.2e}", r.measured, r.error)
+                } else {
+                    format!("{:.4e} +- {:.2e}", r.measured, r.error)
+                },
                 num(r.expected),
                 num(r.tolerance),
                 verdict,
@@ -184,7 +192,8 @@ pub fn run_cases(cases: &[String], quick: bool) -> Result<Report, String> {
     for name in &names {
         let spec = spec(name)?;
         let size = if quick { &spec.quick } else { &spec.full };
-        let measurements = cases::run(name, size)?;
+        let (measurements, table) = cases::run(name, size)?;
+        report.tables.extend(table);
         for check in &spec.check {
             let m = measurements
                 .iter()

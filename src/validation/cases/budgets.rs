@@ -2,7 +2,8 @@
 
 use super::*;
 
-/// Substrate and biomass budgets close to round-off at every step.
+/// Substrate and biomass budgets close to round-off at every step; the growth before decay is the
+/// substrate consumed over k4 (Eqs. 19-20).
 pub(super) fn budgets(size: &toml::Table) -> Result<Vec<Measurement>, String> {
     use crate::particles::ParticleKind;
     let steps = param(size, "steps")? as u64;
@@ -39,6 +40,8 @@ pub(super) fn budgets(size: &toml::Table) -> Result<Vec<Measurement>, String> {
         biomass_gap = biomass_gap.max((o.biomass_total - first.biomass_total - grown).abs());
     }
     let last = Observables::measure(&sim);
+    let before_decay = (last.biomass_grown - first.biomass_grown) + (last.biomass_decayed - first.biomass_decayed);
+    let from_uptake = (last.substrate_consumed - first.substrate_consumed) / g.biofilm.k4;
     let carriers = sim.particles.kind.iter().filter(|&&k| k != ParticleKind::Wall).count() as f64;
     Ok(vec![
         measured("closed", closed / carriers, 0.0),
@@ -46,5 +49,6 @@ pub(super) fn budgets(size: &toml::Table) -> Result<Vec<Measurement>, String> {
         measured("biomass", biomass_gap / carriers, 0.0),
         measured("spread", (last.biofilm_count - first.biofilm_count) as f64, 0.0),
         measured("consumed", last.substrate_consumed - first.substrate_consumed, 0.0),
+        measured("growth_uptake", (before_decay - from_uptake) / from_uptake, 0.0),
     ])
 }

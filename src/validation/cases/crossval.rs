@@ -5,7 +5,7 @@ use crate::analysis::stats::mean_and_error;
 use crate::config::presets::preset;
 use crate::continuum::{
     BinGrid, BinRow, CellKind, ContinuumParams, D_MEASURED, FlowField, Grid, Mask, NU_MEASURED, bin_fields,
-    semicircle_mound, solve_flow, solve_substrate_steady,
+    semicircle_mound, solve_flow, solve_substrate_steady, substrate_budget,
 };
 use crate::particles::ParticleKind;
 use crate::sim::Simulation;
@@ -112,9 +112,11 @@ pub(super) fn crossval(size: &toml::Table) -> Result<Vec<Measurement>, String> {
     let every = param(size, "sample_every")? as u64;
     let half_steps = (0.5 * param(size, "average")? / dt).round() as u64;
     let mut halves: Vec<Vec<Bin>> = Vec::new();
+    let mut uptake = Vec::new();
     let mut all = FieldAccumulator::new(&sim.domain, bx, by);
     for _ in 0..2 {
         let mut acc = FieldAccumulator::new(&sim.domain, bx, by);
+        let consumed = sim.budget.substrate_consumed;
         for _ in 0..half_steps {
             sim.advance();
             if sim.step % every == 0 {
@@ -123,7 +125,12 @@ pub(super) fn crossval(size: &toml::Table) -> Result<Vec<Measurement>, String> {
             }
         }
         halves.push(acc.mean());
+        uptake.push((sim.budget.substrate_consumed - consumed) / (half_steps as f64 * dt));
     }
+    // The continuum's steady uptake (per unit depth, concentration x area / time) in particle
+    // units: times the number density.
+    let cont_uptake = substrate_budget(&params, &mask, &flow, &cb, &conc).consumption * c.dpd.density;
+    let (uptake_ratio, uptake_err) = mean_and_error(&[uptake[0] / cont_uptake, uptake[1] / cont_uptake]);
     let dpd = all.mean();
     if dpd.len() != cont.len() {
         return Err("DPD and continuum bins differ".into());
@@ -154,6 +161,8 @@ pub(super) fn crossval(size: &toml::Table) -> Result<Vec<Measurement>, String> {
         measured("cs_l2", l2(&dcs, &ccs, &dpd), noise(&dcs, &ccs)),
         measured("depletion_l2", l2(&ddep, &cdep, &dpd), noise(&ddep, &cdep)),
         measured("mean_vx_ratio", ratio, ratio_err),
+        measured("uptake_ratio", uptake_ratio, uptake_err),
+        measured("uptake_continuum", cont_uptake, 0.0),
         measured("half_drift", (m1 - m0) / cont_mean_vx, 0.0),
         measured("bins_compared", sel.len() as f64, 0.0),
         measured("biofilm_particles", placed as f64, 0.0),

@@ -2,6 +2,7 @@
 
 mod budgets;
 mod continuum;
+mod convergence;
 mod crossval;
 mod detachment;
 mod determinism;
@@ -23,9 +24,13 @@ pub(super) use crate::config::{Config, WallRule};
 pub(super) use crate::sim::Simulation;
 pub(super) use crate::validation::{Measurement, measured, param, param_list};
 
-/// Runs case `name` with the size table `size`.
-pub fn run(name: &str, size: &toml::Table) -> Result<Vec<Measurement>, String> {
-    match name {
+/// Runs case `name` with the size table `size`: its measurements and, for cases that print one,
+/// a table of what was measured.
+pub fn run(name: &str, size: &toml::Table) -> Result<(Vec<Measurement>, Option<String>), String> {
+    if name == "convergence" {
+        return convergence::convergence(size).map(|(m, table)| (m, Some(table)));
+    }
+    let measurements = match name {
         "temperature" => temperature::temperature(size),
         "momentum" => momentum::momentum(size),
         "poiseuille" => poiseuille::poiseuille(size),
@@ -41,7 +46,8 @@ pub fn run(name: &str, size: &toml::Table) -> Result<Vec<Measurement>, String> {
         "continuum" => continuum::continuum(size),
         "crossval" => crossval::crossval(size),
         _ => Err(format!("no implementation for case {name:?}")),
-    }
+    };
+    measurements.map(|m| (m, None))
 }
 
 pub(super) fn new_sim(config: &Config) -> Result<Simulation, String> {

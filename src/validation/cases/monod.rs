@@ -46,6 +46,40 @@ pub(super) fn monod(size: &toml::Table) -> Result<Vec<Measurement>, String> {
             out.push(measured("trajectory_error", worst, 0.0));
         }
     }
-    out.push(measured("critical", critical, 0.0));
+    out.extend(uptake(size)?);
     Ok(out)
+}
+
+/// Eqs. (19)-(20) together on biofilm particles that exchange nothing (lambda_ff = 0) at k4 = 10,
+/// from c_s = 1 and c_b = 0.02, until the substrate is nearly gone: the largest relative error of
+/// c_b and the largest error of c_s over all steps, against classical Runge-Kutta with 1000
+/// substeps per step.
+fn uptake(size: &toml::Table) -> Result<Vec<Measurement>, String> {
+    use crate::biology::kinetics::runge_kutta;
+    use crate::particles::ParticleKind;
+    let mut c = preset("fig2").expect("preset exists");
+    (c.geometry.length, c.geometry.width) = (6.0, 4.0);
+    c.biofilm.enabled = false;
+    c.substrate.lambda_ff = 0.0;
+    c.biofilm.k4 = 10.0;
+    let b = c.biofilm.clone();
+    let mut sim = new_sim(&c)?;
+    let c_b0 = 0.02;
+    sim.place_biofilm(|_, y| y < 1.0, c_b0);
+    let (mut s, mut bio) = (c.substrate.inlet_concentration, c_b0);
+    let (mut worst_b, mut worst_s): (f64, f64) = (0.0, 0.0);
+    for _ in 0..(param(size, "uptake_time")? / c.dpd.dt).round() as u64 {
+        sim.advance();
+        (s, bio) = runge_kutta(s, bio, b.k2, b.k3, b.k4, c.dpd.dt, 1000);
+        let p = &sim.particles;
+        for i in (0..p.len()).filter(|&i| p.kind[i] == ParticleKind::Biofilm) {
+            worst_b = worst_b.max((p.c_b[i] / bio - 1.0).abs());
+            worst_s = worst_s.max((p.c_s[i] - s).abs());
+        }
+    }
+    Ok(vec![
+        measured("uptake_biomass", worst_b, 0.0),
+        measured("uptake_substrate", worst_s, 0.0),
+        measured("uptake_left", s, 0.0),
+    ])
 }

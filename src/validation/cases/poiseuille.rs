@@ -35,9 +35,11 @@ fn poiseuille_at(size: &toml::Table, g: f64, label: &str, rule: WallRule) -> Res
     let mut profile = FieldAccumulator::new(&sim.domain, 1, (ly / slab).round() as usize);
     let mut density = FieldAccumulator::new(&sim.domain, 1, (ly / (slab / 2.0)).round() as usize);
     let (mut nus, mut lows, mut highs, mut profiles) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut densities: Vec<Vec<(f64, f64)>> = Vec::new();
     let steps = (block_time / c.dpd.dt).round() as u64;
     for _ in 0..blocks {
         profile.clear();
+        density.clear();
         for _ in 0..steps {
             sim.advance();
             if sim.step % 10 == 0 {
@@ -45,6 +47,7 @@ fn poiseuille_at(size: &toml::Table, g: f64, label: &str, rule: WallRule) -> Res
                 density.sample(&sim.particles);
             }
         }
+        densities.push(density.mean().into_iter().filter(|b| b.y > 0.0 && b.y < w).map(|b| (b.y, b.density)).collect());
         let bins: Vec<_> = profile.mean().into_iter().filter(|b| b.y > 1.0 && b.y < w - 1.0).collect();
         let ys: Vec<f64> = bins.iter().map(|b| b.y).collect();
         let us: Vec<f64> = bins.iter().map(|b| b.vx).collect();
@@ -71,9 +74,22 @@ fn poiseuille_at(size: &toml::Table, g: f64, label: &str, rule: WallRule) -> Res
         / (ys.len() - 3) as f64;
     let u_max = per_slab.iter().map(|p| p.0).fold(f64::MIN, f64::max);
     let rho = c.dpd.density;
-    let dens: Vec<_> = density.mean().into_iter().filter(|b| b.y > 0.5 && b.y < w - 0.5).collect();
-    let worst = dens.iter().map(|b| (b.density / rho - 1.0).abs()).fold(0.0, f64::max);
-    let centre: Vec<f64> = dens.iter().filter(|b| b.y > 2.0 && b.y < w - 2.0).map(|b| b.density).collect();
+    // Density per slab over the whole fluid, walls' first slabs included: block mean and error.
+    let dens: Vec<(f64, f64, f64)> = (0..densities[0].len())
+        .map(|k| {
+            let (m, e) = mean_and_error(&densities.iter().map(|d| d[k].1).collect::<Vec<_>>());
+            (densities[0][k].0, m, e)
+        })
+        .collect();
+    // The bulk, more than 1 r_c from the walls: each slab against the bulk mean in units of the
+    // pooled block error (many degrees of freedom, so the largest |z| of N slabs is Gaussian).
+    let bulk: Vec<(f64, f64, f64)> = dens.iter().cloned().filter(|b| b.0 > 1.0 && b.0 < w - 1.0).collect();
+    let bulk_mean = bulk.iter().map(|b| b.1).sum::<f64>() / bulk.len() as f64;
+    let pooled = (bulk.iter().map(|b| b.2 * b.2).sum::<f64>() / bulk.len() as f64).sqrt();
+    let worst_z = bulk.iter().map(|b| (b.1 - bulk_mean).abs() / pooled).fold(0.0, f64::max);
+    let layer = dens.iter().filter(|b| b.0 < 1.0 || b.0 > w - 1.0).map(|b| b.1 / rho);
+    let (layer_min, layer_max) = layer.fold((f64::MAX, f64::MIN), |(lo, hi), d| (lo.min(d), hi.max(d)));
+    let centre: Vec<f64> = dens.iter().filter(|b| b.0 > 2.0 && b.0 < w - 2.0).map(|b| b.1).collect();
     let spread =
         (centre.iter().cloned().fold(f64::MIN, f64::max) - centre.iter().cloned().fold(f64::MAX, f64::min)) / rho;
     let ids = |name: &str| format!("{name}_{label}");
@@ -83,7 +99,10 @@ fn poiseuille_at(size: &toml::Table, g: f64, label: &str, rule: WallRule) -> Res
         measured(&ids("slip_low"), low, low_err),
         measured(&ids("slip_high"), high, high_err),
         measured(&ids("chi2"), chi2, 0.0),
-        measured(&ids("density_wall"), worst, 0.0),
+        measured(&ids("density_bulk_z"), worst_z, 0.0),
+        measured(&ids("density_bulk"), bulk_mean / rho, pooled / rho),
+        measured(&ids("density_layer_min"), layer_min, 0.0),
+        measured(&ids("density_layer_max"), layer_max, 0.0),
         measured(&ids("density_spread"), spread, 0.0),
         measured(&ids("mach"), u_max / sound_speed(&c), 0.0),
     ])
