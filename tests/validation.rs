@@ -56,6 +56,16 @@ fn budgets() {
 }
 
 #[test]
+fn convergence() {
+    check("convergence");
+}
+
+#[test]
+fn highflow() {
+    check("highflow");
+}
+
+#[test]
 fn detachment() {
     check("detachment");
 }

@@ -85,11 +85,6 @@ impl Reaction {
         }
     }
 
-    /// The biomass above which a particle gives (Sec. II.B; [`spreading::threshold`]).
-    pub fn threshold(&self) -> f64 {
-        self.threshold
-    }
-
     /// Step 5 on the particles of `kind` with concentrations `c_s`, `c_b` and the exchange rates
     /// `rate` of the pass [1 / time]: c_s += dt rate (clamped at 0) on every particle that
     /// carries substrate, then on biofilm particles the Monod sink and, where the biomass grows,

@@ -96,3 +96,55 @@ pub fn spread(
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    /// A giver at c_b = 1.2 with a near and a far fluid particle in range, and a lone giver with
+    /// none: what each rule gives, keeps and discards.
+    #[test]
+    fn each_rule_gives_what_it_says() {
+        let domain = Domain::new([0.0, 0.0], [6.0, 6.0], [true, true]);
+        let mut base = Particles::default();
+        for (id, kind, x, y, c_b) in [
+            (0, ParticleKind::Biofilm, 1.0, 1.0, 1.2),
+            (1, ParticleKind::Fluid, 1.5, 1.0, 0.0),
+            (2, ParticleKind::Fluid, 1.0, 1.8, 0.0),
+            (3, ParticleKind::Biofilm, 4.0, 4.0, 1.7),
+        ] {
+            base.id.push(id);
+            base.kind.push(kind);
+            for (name, v) in base.float_fields_mut() {
+                v.push(match name {
+                    "x" => x,
+                    "y" => y,
+                    "c_b" => c_b,
+                    _ => 0.0,
+                });
+            }
+        }
+        let mut cells = CellList::new(&domain);
+        cells.build(&base.x, &base.y);
+        let mut biofilm = Config::default().biofilm;
+        for (rule, above, giver, new, lone) in [
+            (SpreadingRule::Paper, 1.0, 1.0, 0.2, 1.0),
+            (SpreadingRule::Divide, 1.0, 0.6, 0.6, 1.0),
+            (SpreadingRule::Quantum, 1.5, 1.2, 0.0, 1.0),
+        ] {
+            biofilm.spreading = rule;
+            assert_eq!(threshold(&biofilm), above);
+            let mut p = base.clone();
+            let mut list = Vec::new();
+            givers(&p, above, &mut list);
+            let out = spread(&mut p, &cells, &domain, &list, rule, true);
+            assert_eq!(p.c_b[0], giver, "{rule:?}");
+            assert!((p.c_b[1] - new).abs() < 1e-15, "{rule:?}");
+            assert_eq!(p.kind[1] == ParticleKind::Biofilm, new > 0.0, "{rule:?}");
+            assert_eq!(p.kind[2], ParticleKind::Fluid, "{rule:?}: the nearest takes it");
+            assert_eq!(p.c_b[3], lone, "{rule:?}");
+            assert!((out.discarded - 0.7).abs() < 1e-15, "{rule:?}");
+        }
+    }
+}

@@ -179,7 +179,9 @@ pub struct Biofilm {
     /// Whether Eq. (20) updates c_b. `false` holds the biomass fixed (a fixed biofilm that only
     /// consumes substrate, as in the `penetration` validation case).
     pub grow_biomass: bool,
-    /// How excess biomass is handed on to a fluid neighbour (Sec. II.B).
+    /// How excess biomass is handed on to a fluid neighbour (Sec. II.B). `divide` is the default:
+    /// it converges as dt -> 0 and keeps c_b <= 1 (validation case `convergence`); `paper` is the
+    /// paper's rule taken literally.
     pub spreading: SpreadingRule,
     /// The biomass a `quantum` giver holds above c_b = 1 before it hands it on (dimensionless,
     /// normalised by C_bm). Range: (0, 1].
@@ -339,7 +341,7 @@ impl Default for Biofilm {
             s_bw: 37.5,
             r_0_bw: 0.75,
             grow_biomass: true,
-            spreading: SpreadingRule::Paper,
+            spreading: SpreadingRule::Divide,
             spreading_quantum: 0.5,
             kinetics: KineticsRule::Coupled,
         }

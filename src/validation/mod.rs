@@ -5,7 +5,8 @@
 //! A check with an `expected` value and a `tolerance` passes when |measured - expected| <=
 //! tolerance; a check with `at_most` (a bound) passes when measured <= at_most, one with `at_least`
 //! when measured >= at_least, and both are reported with expected = the bound and tolerance = 0. A check without them is reported (`info`) and never judged: the quantity is shown
-//! beside the values it is compared with in its `quantity` text.
+//! beside the values it is compared with in its `quantity` text. A check marked `full_only` is
+//! skipped at the reduced size.
 
 mod cases;
 
@@ -35,6 +36,7 @@ pub const SPECS: &[(&str, &str)] = &[
     spec!("continuum"),
     spec!("crossval"),
     spec!("convergence"),
+    spec!("highflow"),
 ];
 
 /// One check of a case spec.
@@ -58,6 +60,10 @@ pub struct CheckSpec {
     pub reason: String,
     /// Where the expected value comes from.
     pub source: String,
+    /// Checked at full size only: at the reduced size the case does not measure it (its noise
+    /// there exceeds the tolerance).
+    #[serde(default)]
+    pub full_only: bool,
 }
 
 /// A case spec as read from `validation/<case>.toml`.
@@ -194,7 +200,7 @@ pub fn run_cases(cases: &[String], quick: bool) -> Result<Report, String> {
         let size = if quick { &spec.quick } else { &spec.full };
         let (measurements, table) = cases::run(name, size)?;
         report.tables.extend(table);
-        for check in &spec.check {
+        for check in spec.check.iter().filter(|c| !(quick && c.full_only)) {
             let m = measurements
                 .iter()
                 .find(|m| m.id == check.id)

@@ -8,6 +8,7 @@ mod detachment;
 mod determinism;
 mod diffusion;
 mod elasticity;
+mod highflow;
 mod momentum;
 mod monod;
 mod neighbours;
@@ -45,6 +46,7 @@ pub fn run(name: &str, size: &toml::Table) -> Result<(Vec<Measurement>, Option<S
         "trends" => trends::trends(size),
         "continuum" => continuum::continuum(size),
         "crossval" => crossval::crossval(size),
+        "highflow" => highflow::highflow(size),
         _ => Err(format!("no implementation for case {name:?}")),
     };
     measurements.map(|m| (m, None))
