@@ -206,26 +206,22 @@ mod tests {
         assert!(((split - exact) / (s - exact)).abs() > 0.05);
     }
 
-    /// The uptake of a fixed biomass matches Runge-Kutta of the sink alone.
+    /// The uptake of a fixed biomass satisfies the separated solution of the sink to rounding, and
+    /// approaches the sink's rate for a small step.
     #[test]
     fn fixed_biomass_uptake_is_exact() {
         let k2 = 0.0875;
         for (c_s, c_b, k4, dt) in
             [(1.0, 1.0, 10.0, 0.01), (0.01, 1.0, 10.0, 0.1), (0.5, 0.3, 2.0, 0.001), (1e-6, 1.0, 5.0, 0.01)]
         {
-            let n = 100_000;
-            let h = dt / n as f64;
-            let f = |s: f64| -k4 * c_b * s / (k2 + s);
-            let mut s = c_s;
-            for _ in 0..n {
-                let a1 = f(s);
-                let a2 = f(s + 0.5 * h * a1);
-                let a3 = f(s + 0.5 * h * a2);
-                let a4 = f(s + h * a3);
-                s += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
-            }
-            assert_relative_eq!(uptake_fixed(c_s, c_b, k2, k4, dt), s, max_relative = 1e-10);
+            let s = uptake_fixed(c_s, c_b, k2, k4, dt);
+            assert!(s > 0.0 && s < c_s);
+            let residual = k2 * (s / c_s).ln() + s - c_s + k4 * c_b * dt;
+            assert!(residual.abs() <= 1e-15 * c_s.max(k4 * c_b * dt), "{residual:e}");
         }
+        let (c_s, c_b, k4, dt) = (0.4, 0.7, 5.0, 1e-7);
+        let rate = (c_s - uptake_fixed(c_s, c_b, k2, k4, dt)) / dt;
+        assert_relative_eq!(rate, monod_rate(c_s, c_b, k2, k4), max_relative = 1e-6);
         assert_eq!(uptake_fixed(0.0, 1.0, k2, 10.0, 0.01), 0.0);
         assert_eq!(uptake_fixed(0.4, 0.0, k2, 10.0, 0.01), 0.4);
     }

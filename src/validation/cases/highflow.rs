@@ -35,10 +35,7 @@ struct Flow {
 }
 
 fn run_flow(size: &toml::Table, g: f64, dt: f64) -> Result<Flow, String> {
-    let mut c = preset("poiseuille").expect("preset exists");
-    c.geometry.length = param(size, "length")?;
-    c.geometry.width = param(size, "width")?;
-    c.dpd.body_force = g;
+    let mut c = driven_channel(size, g)?;
     c.dpd.dt = dt;
     let w = c.geometry.width;
     let mut sim = new_sim(&c)?;

@@ -77,6 +77,15 @@ pub(super) fn series(sim: &mut Simulation, time: f64, every: u64, mut f: impl Fn
     out
 }
 
+/// The `poiseuille` preset in the size table's channel (`length`, `width`), driven by `g`.
+pub(super) fn driven_channel(size: &toml::Table, g: f64) -> Result<Config, String> {
+    let mut c = preset("poiseuille").expect("preset exists");
+    c.geometry.length = param(size, "length")?;
+    c.geometry.width = param(size, "width")?;
+    c.dpd.body_force = g;
+    Ok(c)
+}
+
 pub(super) fn equilibrium_box(size: &toml::Table) -> Result<Config, String> {
     let mut c = preset("equilibrium").expect("preset exists");
     c.geometry.length = param(size, "length")?;

@@ -20,11 +20,8 @@ pub(super) fn poiseuille(size: &toml::Table) -> Result<Vec<Measurement>, String>
 }
 
 fn poiseuille_at(size: &toml::Table, g: f64, label: &str, rule: WallRule) -> Result<Vec<Measurement>, String> {
-    let mut c = preset("poiseuille").expect("preset exists");
-    c.geometry.length = param(size, "length")?;
-    c.geometry.width = param(size, "width")?;
+    let mut c = driven_channel(size, g)?;
     c.geometry.wall_rule = rule;
-    c.dpd.body_force = g;
     let w = c.geometry.width;
     let blocks = param(size, "blocks")? as usize;
     let block_time = param(size, "measure")? / blocks as f64;
