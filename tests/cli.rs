@@ -62,3 +62,31 @@ fn presets_and_config_print() {
     let toml = String::from_utf8_lossy(&o.stdout);
     assert!(toml.contains("k4 = 2.0") && toml.contains("body_force = 0.02"), "{toml}");
 }
+
+/// `--out` naming an existing file is refused with one line naming the path, and the file stays.
+#[test]
+fn out_naming_a_file_names_the_path() {
+    let dir = temp_dir("out-file");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("a-file");
+    std::fs::write(&file, "kept").unwrap();
+    let o = bin().args(["run", "poiseuille", "--out"]).arg(&file).output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains(&file.display().to_string()), "{err}");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "kept");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Every preset, fig7 included, is listed by `presets` and named in the unknown-preset error.
+#[test]
+fn preset_lists_come_from_the_registry() {
+    let listed = String::from_utf8_lossy(&bin().arg("presets").output().unwrap().stdout).to_string();
+    let err = String::from_utf8_lossy(&bin().args(["run", "no-such-preset"]).output().unwrap().stderr).to_string();
+    for (name, _) in biofilm_dpd::config::presets::PRESETS {
+        assert!(listed.lines().any(|l| l.split_whitespace().next() == Some(name)), "{name} not listed");
+        assert!(err.contains(name), "{name} not in: {err}");
+    }
+    assert!(listed.contains("fig7") && err.contains("fig7"));
+}

@@ -8,7 +8,7 @@ use crate::config::Config;
 use crate::engine::simd::Instructions;
 use crate::io::checkpoint::Checkpoint;
 use crate::io::formats::write_outputs;
-use crate::io::output::{particles_csv, write_atomic};
+use crate::io::output::{create_dir, particles_csv, write_atomic};
 use crate::io::provenance::write_manifest;
 use crate::sim::Simulation;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -73,6 +73,9 @@ pub fn run(
     threads: usize,
 ) -> Result<RunSummary, Box<dyn std::error::Error>> {
     config.validate()?;
+    if out.exists() && !out.is_dir() {
+        return Err(format!("output directory {} exists and is not a directory", out.display()).into());
+    }
     crate::engine::team::with_team(threads, || {
         let sim = Simulation::new(config)?;
         let first = Observables::measure(&sim).csv_row();
@@ -115,10 +118,10 @@ fn drive(
     let start = std::time::Instant::now();
     let started = std::time::SystemTime::now();
     let config = sim.config.clone();
-    std::fs::create_dir_all(out.join("fields"))?;
+    create_dir(&out.join("fields"))?;
     write_manifest(out, &config, started, started)?;
     if config.output.particles {
-        std::fs::create_dir_all(out.join("particles"))?;
+        create_dir(&out.join("particles"))?;
     }
     write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
     let steps = output_steps(&config);

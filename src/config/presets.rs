@@ -13,6 +13,7 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("fig6-slow", "non-deformable biofilm, k4 = 5, g = 0.005, to t = 300 (Fig. 6a)"),
     ("fig6", "non-deformable biofilm, k4 = 5, g = 0.02, to t = 300 (Fig. 6b)"),
     ("fig6-fast", "non-deformable biofilm, k4 = 5, g = 0.05, to t = 300 (Fig. 6c)"),
+    ("fig7", "deformable biofilm, k4 = 5, g = 0.005, S_bb = 2 S_ff, panels at t = 100, 200, 300 (Fig. 7)"),
 ];
 
 /// Kinematic viscosity measured by the `poiseuille` validation case (0.2497 +- 0.0012 at g = 0.02,

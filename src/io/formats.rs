@@ -342,13 +342,19 @@ pub fn write_outputs(
 /// not list a previous run's outputs.
 pub fn reset_series(dir: &Path) -> std::io::Result<()> {
     for name in ["particles.pvd", "fields.pvd", "particles.xyz"] {
-        match std::fs::remove_file(dir.join(name)) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+        let path = dir.join(name);
+        match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(std::io::Error::new(e.kind(), format!("removing {}: {e}", path.display())));
+            }
             _ => {}
         }
     }
-    match std::fs::remove_dir_all(dir.join("vtk")) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
+    let vtk = dir.join("vtk");
+    match std::fs::remove_dir_all(&vtk) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(std::io::Error::new(e.kind(), format!("removing {}: {e}", vtk.display())))
+        }
         _ => Ok(()),
     }
 }

@@ -6,17 +6,29 @@ use std::path::Path;
 
 /// Writes `contents` to `path` atomically: to a temporary file in the same directory, flushed,
 /// then renamed over `path`. A run killed mid-write leaves the old file or none, never half a file.
+/// Errors name the path.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir)?;
+    create_dir(dir)?;
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    {
+    let write = || -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(contents)?;
         f.sync_all()?;
-    }
-    std::fs::rename(&tmp, path)
+        std::fs::rename(&tmp, path)
+    };
+    write().map_err(|e| named(e, "writing", path))
+}
+
+/// Creates directory `dir` and its parents; the error names the path.
+pub fn create_dir(dir: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| named(e, "creating directory", dir))
+}
+
+/// `e` with the action and the path in its message.
+fn named(e: std::io::Error, action: &str, path: &Path) -> std::io::Error {
+    std::io::Error::new(e.kind(), format!("{action} {}: {e}", path.display()))
 }
 
 /// The columns of a particle snapshot: id, kind, position, velocity, then every carried scalar
