@@ -44,6 +44,33 @@ pub struct Observables {
 /// CSV header matching [`Observables::csv_row`].
 pub const HEADER: &str = "step,time,temperature,kinetic_energy,momentum_x,momentum_y,substrate_total,biomass_total,biofilm_count,substrate_inflow,substrate_consumed,substrate_clamped,biomass_grown,biomass_discarded,biomass_decayed";
 
+/// The kinetic temperature of the moving particles against the mean velocity of `slabs` equal
+/// slabs across a channel (one, the whole box, in a periodic box): the peculiar kinetic energy
+/// per degree of freedom, 2 (n - 1) per slab of n particles; 0 without any.
+pub fn slab_temperature(sim: &Simulation, slabs: usize) -> f64 {
+    let p = &sim.particles;
+    let mobility = sim.mobility();
+    let width = sim.config.geometry.width;
+    let channel = sim.config.geometry.kind == BoxKind::Channel;
+    let slab_of = |y: f64| -> usize { if channel { ((y / width * slabs as f64) as usize).min(slabs - 1) } else { 0 } };
+    let mut sum = vec![(0.0f64, 0.0f64, 0.0f64, 0usize); slabs];
+    for k in (0..p.len()).filter(|&k| mobility.moves(p.kind[k])) {
+        let s = &mut sum[slab_of(p.y[k])];
+        s.0 += p.vx[k];
+        s.1 += p.vy[k];
+        s.2 += p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k];
+        s.3 += 1;
+    }
+    let (mut peculiar, mut dof) = (0.0, 0.0);
+    for &(sx, sy, s2, n) in &sum {
+        if n > 1 {
+            peculiar += s2 - (sx * sx + sy * sy) / n as f64;
+            dof += 2.0 * (n - 1) as f64;
+        }
+    }
+    if dof > 0.0 { peculiar / dof } else { 0.0 }
+}
+
 impl Observables {
     /// Measures the current state.
     pub fn measure(sim: &Simulation) -> Observables {
@@ -51,10 +78,6 @@ impl Observables {
         let mobility = sim.mobility();
         let channel = sim.config.geometry.kind == BoxKind::Channel;
         let slabs = if channel { sim.config.geometry.width.ceil().max(1.0) as usize } else { 1 };
-        let slab_of = |y: f64| -> usize {
-            if channel { ((y / sim.config.geometry.width * slabs as f64) as usize).min(slabs - 1) } else { 0 }
-        };
-        let mut sum = vec![(0.0f64, 0.0f64, 0.0f64, 0usize); slabs];
         let (mut ke, mut px, mut py) = (0.0, 0.0, 0.0);
         let (mut substrate, mut biomass, mut biofilm) = (0.0, 0.0, 0usize);
         for k in 0..p.len() {
@@ -68,28 +91,16 @@ impl Observables {
                 ParticleKind::Fluid => substrate += p.c_s[k],
             }
             if mobility.moves(p.kind[k]) {
-                let s = &mut sum[slab_of(p.y[k])];
-                s.0 += p.vx[k];
-                s.1 += p.vy[k];
-                s.2 += p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k];
-                s.3 += 1;
                 ke += 0.5 * (p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k]);
                 px += p.vx[k];
                 py += p.vy[k];
-            }
-        }
-        let (mut peculiar, mut dof) = (0.0, 0.0);
-        for &(sx, sy, s2, n) in &sum {
-            if n > 1 {
-                peculiar += s2 - (sx * sx + sy * sy) / n as f64;
-                dof += 2.0 * (n - 1) as f64;
             }
         }
         let b = &sim.budget;
         Observables {
             step: sim.step,
             time: sim.time(),
-            temperature: if dof > 0.0 { peculiar / dof } else { 0.0 },
+            temperature: slab_temperature(sim, slabs),
             kinetic_energy: ke,
             momentum_x: px,
             momentum_y: py,

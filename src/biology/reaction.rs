@@ -48,8 +48,6 @@ pub struct Reacted {
     pub decayed: i128,
     /// The largest c_b of a biofilm particle after the update (0 without biofilm).
     pub max_biomass: f64,
-    /// The biomass above which a particle gives ([`Reaction::threshold`]).
-    pub threshold: f64,
 }
 
 impl Reacted {
@@ -61,13 +59,13 @@ impl Reacted {
             grown: self.grown + other.grown,
             decayed: self.decayed + other.decayed,
             max_biomass: self.max_biomass.max(other.max_biomass),
-            threshold: self.threshold.max(other.threshold),
         }
     }
 
-    /// Whether some biofilm particle has biomass to give (above the threshold, Sec. II.B).
-    pub fn gives(&self) -> bool {
-        self.max_biomass > self.threshold
+    /// Whether some biofilm particle has biomass to give: holds more than `threshold`
+    /// ([`spreading::threshold`], Sec. II.B).
+    pub fn gives(&self, threshold: f64) -> bool {
+        self.max_biomass > threshold
     }
 }
 
@@ -92,8 +90,8 @@ impl Reaction {
     pub fn react(&self, kind: &[ParticleKind], rate: &[f64], c_s: &mut [f64], c_b: &mut [f64]) -> Reacted {
         let n = kind.len();
         let (rate, c_s, c_b) = (&rate[..n], &mut c_s[..n], &mut c_b[..n]);
-        let Reaction { k2, k3, k4, grow_biomass, kinetics, threshold, dt } = *self;
-        let mut out = Reacted { threshold, ..Reacted::default() };
+        let Reaction { k2, k3, k4, grow_biomass, kinetics, dt, .. } = *self;
+        let mut out = Reacted::default();
         for k in 0..n {
             if kind[k] == ParticleKind::Wall {
                 continue;

@@ -29,7 +29,7 @@
 //! series.
 
 use crate::analysis::fields::FieldAccumulator;
-use crate::io::output::write_atomic;
+use crate::io::output::{named, write_atomic};
 use crate::particles::{ParticleKind, Particles, SCALARS};
 use crate::sim::Domain;
 use std::fmt::Write as _;
@@ -344,17 +344,13 @@ pub fn reset_series(dir: &Path) -> std::io::Result<()> {
     for name in ["particles.pvd", "fields.pvd", "particles.xyz"] {
         let path = dir.join(name);
         match std::fs::remove_file(&path) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                return Err(std::io::Error::new(e.kind(), format!("removing {}: {e}", path.display())));
-            }
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(named(e, "removing", &path)),
             _ => {}
         }
     }
     let vtk = dir.join("vtk");
     match std::fs::remove_dir_all(&vtk) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            Err(std::io::Error::new(e.kind(), format!("removing {}: {e}", vtk.display())))
-        }
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(named(e, "removing", &vtk)),
         _ => Ok(()),
     }
 }

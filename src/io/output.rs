@@ -27,7 +27,7 @@ pub fn create_dir(dir: &Path) -> std::io::Result<()> {
 }
 
 /// `e` with the action and the path in its message.
-fn named(e: std::io::Error, action: &str, path: &Path) -> std::io::Error {
+pub(crate) fn named(e: std::io::Error, action: &str, path: &Path) -> std::io::Error {
     std::io::Error::new(e.kind(), format!("{action} {}: {e}", path.display()))
 }
 

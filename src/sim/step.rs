@@ -391,12 +391,13 @@ impl Simulation {
     /// Spreading (Sec. II.B) when the biofilm is inoculated and some particle has biomass to
     /// give (as the reactions found, `reacted`); returns whether it spread.
     fn spread(&mut self, reacted: Reacted) -> bool {
-        if !(self.inoculated && reacted.gives()) {
+        let threshold = spreading::threshold(&self.config.biofilm);
+        if !(self.inoculated && reacted.gives(threshold)) {
             return false;
         }
         // Spreading needs the cell list of the current positions.
         let p = &mut self.particles;
-        spreading::givers(p, reacted.threshold, &mut self.spread_scratch);
+        spreading::givers(p, threshold, &mut self.spread_scratch);
         if !self.cells_current {
             self.cells.build(&p.x, &p.y);
             self.cells_current = true;

@@ -2,26 +2,8 @@
 //! the slab estimator of the temperature separated from the fluid's own heating and the time step.
 
 use super::*;
-use crate::particles::ParticleKind;
+use crate::analysis::observables::slab_temperature;
 use rayon::prelude::*;
-
-/// Peculiar kinetic energy and degrees of freedom of the fluid against the mean velocity of
-/// slabs of thickness `slab` [r_c] across the channel (the slab mean removes the flow; what is left
-/// of the shear inside a slab adds g'^2 slab^2 / 24 per particle to the temperature).
-fn peculiar(sim: &Simulation, slab: f64) -> (f64, f64) {
-    let p = &sim.particles;
-    let w = sim.config.geometry.width;
-    let slabs = (w / slab).round().max(1.0) as usize;
-    let mut sum = vec![(0.0f64, 0.0f64, 0.0f64, 0usize); slabs];
-    for k in (0..p.len()).filter(|&k| p.kind[k] == ParticleKind::Fluid) {
-        let s = ((p.y[k].clamp(0.0, w) / w * slabs as f64) as usize).min(slabs - 1);
-        let e = &mut sum[s];
-        (e.0, e.1, e.2, e.3) = (e.0 + p.vx[k], e.1 + p.vy[k], e.2 + p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k], e.3 + 1);
-    }
-    sum.iter().filter(|s| s.3 > 1).fold((0.0, 0.0), |(energy, dof), &(sx, sy, s2, n)| {
-        (energy + s2 - (sx * sx + sy * sy) / n as f64, dof + 2.0 * (n - 1) as f64)
-    })
-}
 
 /// What one run measured: temperature with 1 r_c slabs (as `observables.csv`), with thin slabs,
 /// extrapolated to zero slab thickness, the bulk density / rho and u_max / c_T.
@@ -49,9 +31,10 @@ fn run_flow(size: &toml::Table, g: f64, dt: f64) -> Result<Flow, String> {
     for _ in 0..(param(size, "measure")? / dt).round() as u64 {
         sim.advance();
         if sim.step.is_multiple_of(every) {
-            let (e, d) = peculiar(&sim, 1.0);
-            let (ef, df) = peculiar(&sim, fine_slab);
-            let (t1, th) = (e / d, ef / df);
+            // The slab mean removes the flow; the shear left inside a slab of thickness h adds
+            // (du/dy)^2 h^2 / 24 per degree of freedom.
+            let (t1, th) =
+                (slab_temperature(&sim, w.round() as usize), slab_temperature(&sim, (w / fine_slab).round() as usize));
             coarse.push(t1);
             fine.push(th);
             limit.push(th - (t1 - th) * h2 / (1.0 - h2));

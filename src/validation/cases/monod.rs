@@ -2,15 +2,21 @@
 
 use super::*;
 
+/// A small fig2 channel in which particles exchange no substrate (lambda_ff = 0) and nothing is
+/// inoculated, with uptake constant `k4`: each biofilm particle placed follows Eqs. 19-20 alone.
+fn isolated(k4: f64) -> Config {
+    let mut c = preset("fig2").expect("preset exists");
+    (c.geometry.length, c.geometry.width) = (6.0, 4.0);
+    c.biofilm.enabled = false;
+    c.substrate.lambda_ff = 0.0;
+    c.biofilm.k4 = k4;
+    c
+}
+
 /// Eq. (20) on biofilm particles at fixed c_s: exponential growth, zero at c_s^c.
 pub(super) fn monod(size: &toml::Table) -> Result<Vec<Measurement>, String> {
     use crate::biology::kinetics::critical_concentration;
-    let mut c = preset("fig2").expect("preset exists");
-    c.geometry.length = 6.0;
-    c.geometry.width = 4.0;
-    c.biofilm.enabled = false;
-    c.substrate.lambda_ff = 0.0;
-    c.biofilm.k4 = 0.0;
+    let mut c = isolated(0.0);
     let (k2, k3) = (c.biofilm.k2, c.biofilm.k3);
     let critical = critical_concentration(k2, k3);
     let time = param(size, "time")?;
@@ -57,11 +63,7 @@ pub(super) fn monod(size: &toml::Table) -> Result<Vec<Measurement>, String> {
 fn uptake(size: &toml::Table) -> Result<Vec<Measurement>, String> {
     use crate::biology::kinetics::runge_kutta;
     use crate::particles::ParticleKind;
-    let mut c = preset("fig2").expect("preset exists");
-    (c.geometry.length, c.geometry.width) = (6.0, 4.0);
-    c.biofilm.enabled = false;
-    c.substrate.lambda_ff = 0.0;
-    c.biofilm.k4 = 10.0;
+    let c = isolated(10.0);
     let b = c.biofilm.clone();
     let mut sim = new_sim(&c)?;
     let c_b0 = 0.02;
