@@ -60,11 +60,15 @@ enum Command {
         #[arg(long, default_value = "runs/paper")]
         out: PathBuf,
         /// Seeds per preset.
-        #[arg(long, default_value_t = 3)]
+        #[arg(long, default_value_t = 5)]
         seeds: u64,
         /// Worker threads (runs go in parallel).
         #[arg(long)]
         threads: Option<usize>,
+        /// Instead: run the model variants of validation/trends.toml over the claims' presets and
+        /// write OUT/variants.md (variant x claim), reusing finished default runs in OUT.
+        #[arg(long)]
+        variants: bool,
     },
     /// Run a grid of parameter values (in parallel), collect the final morphology into
     /// DIR/sweep.csv and draw DIR/phase.png (compactness and growth rate against GR and g).
@@ -211,12 +215,16 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Paper { out, seeds, threads } => {
+        Command::Paper { out, seeds, threads, variants } => {
             set_threads(threads)?;
             if seeds == 0 {
                 return Err("invalid --seeds 0: allowed: >= 1".into());
             }
-            let summary = biofilm_dpd::app::paper::reproduce(&out, seeds)?;
+            let summary = if variants {
+                biofilm_dpd::app::variants::run_variants(&out, seeds)?
+            } else {
+                biofilm_dpd::app::paper::reproduce(&out, seeds)?
+            };
             print!("{}", std::fs::read_to_string(&summary).map_err(|e| e.to_string())?);
             println!("wrote {}", summary.display());
             Ok(ExitCode::SUCCESS)

@@ -59,5 +59,8 @@ crate::particle_fields! {
         c_s,
         /// Biomass density c_b (dimensionless, normalised by C_bm); zero except on biofilm.
         c_b,
+        /// Backward crossings of the inlet plane not yet made up by forward ones (a count; read
+        /// by the `net-lap` inlet rule only).
+        laps_behind,
     }
 }

@@ -119,7 +119,7 @@ fn read_xyz(path: &Path) -> Vec<(String, Vec<Row>)> {
         let mut rows = Vec::with_capacity(n);
         for _ in 0..n {
             let f: Vec<&str> = lines.next().unwrap().split_whitespace().collect();
-            assert_eq!(f.len(), 10, "id species pos:3 velo:3 c_s c_b");
+            assert_eq!(f.len(), 8 + biofilm_dpd::particles::SCALARS.len(), "id species pos:3 velo:3 and the scalars");
             let num = |k: usize| f[k].parse::<f64>().unwrap();
             assert_eq!((num(4), num(7)), (0.0, 0.0), "z = 0");
             rows.push((
@@ -230,7 +230,10 @@ fn vtu_vti_pvd_and_xyz_round_trip_exactly() {
     assert_eq!(frames.len(), written.len());
     for ((comment, rows), (step, time, expected)) in frames.iter().zip(&written) {
         assert_eq!(rows, expected, "xyz at step {step}");
-        assert_eq!(xyz_key(comment, "Properties"), "id:I:1:species:S:1:pos:R:3:velo:R:3:c_s:R:1:c_b:R:1");
+        assert_eq!(
+            xyz_key(comment, "Properties"),
+            "id:I:1:species:S:1:pos:R:3:velo:R:3:c_s:R:1:c_b:R:1:laps_behind:R:1"
+        );
         assert_eq!(xyz_key(comment, "Time").parse::<f64>().unwrap(), *time);
         assert_eq!(xyz_key(comment, "Step"), step.to_string());
         assert_eq!(xyz_key(comment, "pbc"), "T F F");

@@ -77,7 +77,8 @@ fn figure_data(name: &str) -> String {
             fine.sample(&sim.particles);
         }
         if sim.step.is_multiple_of(200) {
-            let m = Morphology::measure(sim.time(), &sim.particles, &sim.cells(), &sim.domain, &fine.mean(), 12, 4.0);
+            let m =
+                Morphology::measure(sim.time(), &sim.particles, &sim.cells(), &sim.domain, &fine.mean(), 12, 4.0, 0.25);
             rows.push_str(&m.csv_row());
             rows.push('\n');
             fine.clear();

@@ -79,3 +79,8 @@ fn elasticity_runs() {
     println!("{}", report.table());
     assert!(report.rows.iter().all(|r| r.measured.is_finite()));
 }
+
+#[test]
+fn morphology() {
+    check("morphology");
+}

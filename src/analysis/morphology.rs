@@ -15,15 +15,23 @@
 //!   thickness of a uniform live layer with the same mean depth);
 //! - boundary-layer thickness delta: in each column with biofilm, the distance from the biofilm
 //!   surface up to where the binned c_s first reaches 0.1, as the paper measures it; mean over
-//!   those columns; NaN when no column reaches 0.1 above its biofilm (a starved channel).
+//!   those columns (their number is reported); NaN when no column reaches 0.1 above its biofilm (a
+//!   starved channel);
+//! - live depth 90: the depth below the interface (distance to the nearest fluid particle) within
+//!   which 90% of the live biomass c_b lies, the thickness of the layer that holds it;
+//! - blocked: some column's height is within half a particle spacing of the upper wall, so the
+//!   biofilm spans the channel and stops the flow;
+//! - the COMSTAT metrics (biovolume, thickness, R_a*, surface to biovolume, fractal dimension) of
+//!   the channel's image, `comstat.rs`.
 
+use crate::analysis::comstat::{Comstat, Raster};
 use crate::analysis::fields::Bin;
 use crate::engine::cells::CellList;
 use crate::engine::domain::Domain;
 use crate::particles::{ParticleKind, Particles};
 
 /// Header of morphology.csv.
-pub const HEADER: &str = "time,biofilm_count,biomass,area,max_height,mean_height,interface_length,compactness,roughness,live_layer,boundary_layer";
+pub const HEADER: &str = "time,biofilm_count,biomass,area,max_height,mean_height,interface_length,compactness,roughness,live_layer,boundary_layer,boundary_layer_columns,biovolume,mean_thickness,max_thickness,roughness_ra,surface_to_biovolume,interface_per_length,fractal_dimension,live_depth_90,blocked";
 
 /// Morphology at one time.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -50,6 +58,20 @@ pub struct Morphology {
     pub live_layer: f64,
     /// Concentration boundary-layer thickness delta [r_c]; NaN when undefined.
     pub boundary_layer: f64,
+    /// Columns over which delta is defined (of one per r_c of length).
+    pub boundary_layer_columns: usize,
+    /// COMSTAT metrics of the image (`comstat.rs`).
+    pub comstat: Comstat,
+    /// Depth below the biofilm-liquid interface within which 90% of the live biomass lies [r_c].
+    pub live_depth_90: f64,
+    /// Whether the biofilm spans the channel in some column (its thickness within half a particle
+    /// spacing of the upper wall): the flow is blocked from then on.
+    pub blocked: bool,
+}
+
+/// Channel width between the wall surfaces [r_c] (the whole box when it is periodic in y).
+pub fn channel_width(domain: &Domain) -> f64 {
+    if domain.periodic[1] { domain.length[1] } else { domain.length[1] + 2.0 * domain.origin[1] }
 }
 
 /// The column of a particle at `x` among `columns` unit-wide columns.
@@ -74,7 +96,9 @@ pub fn column_heights(p: &Particles, domain: &Domain, rho: f64) -> Vec<f64> {
 
 impl Morphology {
     /// Measures the biofilm in `p` (with `cells` built for it) and the averaged field `bins`
-    /// (row-major, `nx` columns) at `time`; `rho` is the number density [r_c^-2].
+    /// (row-major, `nx` columns) at `time`; `rho` is the number density [r_c^-2], `pixel` the
+    /// side of the image's pixels [r_c].
+    #[allow(clippy::too_many_arguments)]
     pub fn measure(
         time: f64,
         p: &Particles,
@@ -83,6 +107,7 @@ impl Morphology {
         bins: &[Bin],
         nx: usize,
         rho: f64,
+        pixel: f64,
     ) -> Morphology {
         let height = column_heights(p, domain, rho);
         let columns = height.len();
@@ -120,14 +145,19 @@ impl Morphology {
             }
         }
         m.live_layer = if weight > 0.0 { 2.0 * weighted / weight } else { 0.0 };
-        m.boundary_layer = boundary_layer(&height, bins, nx, domain);
+        (m.boundary_layer, m.boundary_layer_columns) = boundary_layer(&height, bins, nx, domain);
+        let width = channel_width(domain);
+        m.comstat = Raster::of_particles(p, domain, width, pixel).comstat();
+        m.live_depth_90 = live_depth(p, domain, 0.9);
+        m.blocked = m.max_height >= width - 0.5 / rho.sqrt();
         m
     }
 
     /// The row as CSV.
     pub fn csv_row(&self) -> String {
+        let c = &self.comstat;
         format!(
-            "{:.3},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}",
+            "{:.3},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{}",
             self.time,
             self.biofilm_count,
             self.biomass,
@@ -138,14 +168,87 @@ impl Morphology {
             self.compactness,
             self.roughness,
             self.live_layer,
-            self.boundary_layer
+            self.boundary_layer,
+            self.boundary_layer_columns,
+            c.biovolume,
+            c.mean_thickness,
+            c.max_thickness,
+            c.roughness_ra,
+            c.surface_to_biovolume,
+            c.interface_per_length,
+            c.fractal_dimension,
+            self.live_depth_90,
+            u8::from(self.blocked)
         )
     }
 }
 
-/// Mean over columns with biofilm of (first y above the surface where the binned c_s reaches 0.1)
-/// - surface height, interpolating linearly between bin centres [r_c].
-fn boundary_layer(height: &[f64], bins: &[Bin], nx: usize, domain: &Domain) -> f64 {
+/// The depth below the interface within which the fraction `q` of the live biomass lies [r_c]:
+/// each biofilm particle's depth is its distance to the nearest fluid particle (by minimum image,
+/// searched in rings of unit buckets); the c_b-weighted quantile of those depths. 0 without
+/// biofilm or fluid.
+pub fn live_depth(p: &Particles, domain: &Domain, q: f64) -> f64 {
+    let (lx, ly, y0) = (domain.length[0], domain.length[1], domain.origin[1]);
+    let (bx, by) = ((lx.floor() as usize).max(1), (ly.ceil() as usize).max(1));
+    let bucket = |x: f64, y: f64| {
+        (((x / lx * bx as f64) as usize).min(bx - 1), (((y - y0) / ly * by as f64).max(0.0) as usize).min(by - 1))
+    };
+    let mut fluid: Vec<Vec<usize>> = vec![Vec::new(); bx * by];
+    let mut any = false;
+    for k in (0..p.len()).filter(|&k| p.kind[k] == ParticleKind::Fluid) {
+        let (ix, iy) = bucket(p.x[k], p.y[k]);
+        fluid[iy * bx + ix].push(k);
+        any = true;
+    }
+    let (sx, sy) = (lx / bx as f64, ly / by as f64);
+    let mut depths: Vec<(f64, f64)> = Vec::new();
+    for k in (0..p.len()).filter(|&k| p.kind[k] == ParticleKind::Biofilm && any) {
+        let (cx, cy) = bucket(p.x[k], p.y[k]);
+        let mut best = f64::INFINITY;
+        // Ring r holds buckets at Chebyshev distance r (wrapped in x; a bucket seen twice does
+        // no harm); a particle in it is at least (r - 1) bucket sides away.
+        for r in 0..bx.max(by) as isize {
+            if best.sqrt() <= (r - 1).max(0) as f64 * sx.min(sy) {
+                break;
+            }
+            for dy in -r..=r {
+                let iy = cy as isize + dy;
+                if iy < 0 || iy >= by as isize {
+                    continue;
+                }
+                for dx in -r..=r {
+                    if dx.abs() != r && dy.abs() != r {
+                        continue;
+                    }
+                    let ix = (cx as isize + dx).rem_euclid(bx as isize) as usize;
+                    for &f in &fluid[iy as usize * bx + ix] {
+                        let d2 = domain.image_x(p.x[f] - p.x[k]).powi(2) + (p.y[f] - p.y[k]).powi(2);
+                        best = best.min(d2);
+                    }
+                }
+            }
+        }
+        depths.push((best.sqrt(), p.c_b[k]));
+    }
+    let total: f64 = depths.iter().map(|d| d.1).sum();
+    if total <= 0.0 {
+        return 0.0;
+    }
+    depths.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut held = 0.0;
+    for (depth, c_b) in depths {
+        held += c_b;
+        if held >= q * total {
+            return depth;
+        }
+    }
+    0.0
+}
+
+/// Mean over columns with biofilm of the distance from the surface height up to the first y where
+/// the binned c_s reaches 0.1, interpolating linearly between bin centres [r_c], and the number of
+/// columns where it is defined.
+fn boundary_layer(height: &[f64], bins: &[Bin], nx: usize, domain: &Domain) -> (f64, usize) {
     let ny = bins.len() / nx;
     let (mut sum, mut n) = (0.0, 0usize);
     for (c, &h) in height.iter().enumerate() {
@@ -170,7 +273,7 @@ fn boundary_layer(height: &[f64], bins: &[Bin], nx: usize, domain: &Domain) -> f
             previous = Some(b);
         }
     }
-    if n > 0 { sum / n as f64 } else { f64::NAN }
+    (if n > 0 { sum / n as f64 } else { f64::NAN }, n)
 }
 
 #[cfg(test)]
@@ -191,11 +294,47 @@ mod tests {
         }
         let mut cells = CellList::new(&domain);
         cells.build(&p.x, &p.y);
-        let m = Morphology::measure(0.0, &p, &cells, &domain, &[], 1, 4.0);
+        let m = Morphology::measure(0.0, &p, &cells, &domain, &[], 1, 4.0, 0.25);
         assert_eq!(m.biofilm_count, 80);
         assert!((m.mean_height - 2.0).abs() < 1e-12 && m.roughness < 1e-12, "{m:?}");
         assert!((m.compactness - 1.0).abs() < 1e-12, "{m:?}");
         assert!((m.live_layer - 2.0).abs() < 1e-12, "{m:?}");
         assert!((m.interface_length - 20.0 * 0.5).abs() < 1e-12, "{m:?}");
+        // Depths to the fluid row: 0.5, 1, 1.5, 2 in equal shares; 90% is reached in the last.
+        assert_eq!(m.live_depth_90, 2.0);
+        assert!((m.comstat.biovolume - 2.0).abs() < 1e-12 && (m.comstat.mean_thickness - 2.0).abs() < 1e-12, "{m:?}");
+        assert!(!m.blocked);
+    }
+
+    #[test]
+    fn live_depth_searched_in_rings_is_the_all_pairs_minimum() {
+        use rand::{RngExt, SeedableRng};
+        let domain = Domain::new([0.0, -1.0], [7.0, 6.0], [true, false]);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut p = Particles::default();
+        for _ in 0..120 {
+            let kind = if rng.random::<f64>() < 0.9 { ParticleKind::Biofilm } else { ParticleKind::Fluid };
+            p.push(kind, 7.0 * rng.random::<f64>(), -1.0 + 6.0 * rng.random::<f64>());
+            let k = p.len() - 1;
+            p.c_b[k] = rng.random::<f64>();
+        }
+        let brute = |k: usize| {
+            (0..p.len())
+                .filter(|&f| p.kind[f] == ParticleKind::Fluid)
+                .map(|f| (domain.image_x(p.x[f] - p.x[k]).powi(2) + (p.y[f] - p.y[k]).powi(2)).sqrt())
+                .fold(f64::INFINITY, f64::min)
+        };
+        let mut depths: Vec<(f64, f64)> =
+            (0..p.len()).filter(|&k| p.kind[k] == ParticleKind::Biofilm).map(|k| (brute(k), p.c_b[k])).collect();
+        depths.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let total: f64 = depths.iter().map(|d| d.1).sum();
+        for q in [0.1, 0.5, 0.9, 1.0] {
+            let mut held = 0.0;
+            let expected = depths.iter().find(|d| {
+                held += d.1;
+                held >= q * total
+            });
+            assert_eq!(live_depth(&p, &domain, q), expected.map_or(0.0, |d| d.0), "q = {q}");
+        }
     }
 }

@@ -21,7 +21,8 @@ pub struct Observables {
     pub momentum_x: f64,
     /// Total momentum y of the mobile particles [m r_c / time].
     pub momentum_y: f64,
-    /// Sum of c_s over fluid and biofilm particles (dimensionless amount).
+    /// Sum of c_s over fluid and biofilm particles, and walls where they exchange (dimensionless
+    /// amount).
     pub substrate_total: f64,
     /// Sum of c_b over biofilm particles: live biomass (dimensionless amount).
     pub biomass_total: f64,
@@ -82,7 +83,8 @@ impl Observables {
         let (mut substrate, mut biomass, mut biofilm) = (0.0, 0.0, 0usize);
         for k in 0..p.len() {
             match p.kind[k] {
-                ParticleKind::Wall => {}
+                // Walls hold c_s = 0 unless they exchange (`substrate.wall_exchange`).
+                ParticleKind::Wall => substrate += p.c_s[k],
                 ParticleKind::Biofilm => {
                     substrate += p.c_s[k];
                     biomass += p.c_b[k];

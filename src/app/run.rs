@@ -56,6 +56,20 @@ pub fn output_steps(config: &Config) -> Vec<u64> {
     steps
 }
 
+/// The steps at which a growth run measures a morphology row: every `output.morphology_interval`
+/// (none when 0) and every output step, so that a checkpoint falls on one.
+pub fn morphology_steps(config: &Config) -> Vec<u64> {
+    let mut steps = output_steps(config);
+    let total = *steps.last().expect("at least the last step");
+    if config.output.morphology_interval > 0.0 {
+        let every = ((config.output.morphology_interval / config.dpd.dt).round() as u64).max(1);
+        steps.extend((1..=total / every).map(|k| k * every));
+        steps.sort_unstable();
+        steps.dedup();
+    }
+    steps
+}
+
 /// File name of an output step.
 pub fn step_file(step: u64) -> String {
     format!("{step:09}.csv")
@@ -127,6 +141,11 @@ fn drive(
     let steps = output_steps(&config);
     let total = *steps.last().expect("at least the last step");
     let mut fields = FieldAccumulator::new(&sim.domain, config.output.bins[0], config.output.bins[1]);
+    // The fields of the morphology rows, averaged since the last row (the output's fields when
+    // rows come with the outputs only).
+    let mut morph_fields = fields.clone();
+    let growth = config.biofilm.enabled;
+    let morph_steps = if growth { morphology_steps(&config) } else { Vec::new() };
     let mut observables = vec![Observables::measure(&sim)];
     let bar = match progress {
         Progress::Auto if std::io::stderr().is_terminal() => {
@@ -145,15 +164,37 @@ fn drive(
     let resumed_at = sim.step;
     let (first_step, first_generation) = (sim.step, sim.pair_list().generation());
     let mut next = steps.iter().copied().filter(move |&s| s > resumed_at).peekable();
+    let mut next_row = morph_steps.iter().copied().filter(move |&s| s > resumed_at).peekable();
     let mut last_report = sim.step * 10 / total.max(1);
     while sim.step < total {
         // To the next field sample or output, whichever comes first.
         let sample = (sim.step / config.output.sample_every + 1) * config.output.sample_every;
-        let output = next.peek().copied().unwrap_or(total);
+        let output = next.peek().copied().unwrap_or(total).min(next_row.peek().copied().unwrap_or(total));
         sim.advance_by(sample.min(output).min(total) - sim.step);
         sim.step_health()?;
         if sim.step.is_multiple_of(config.output.sample_every) {
             fields.sample(&sim.particles);
+            if growth {
+                morph_fields.sample(&sim.particles);
+            }
+        }
+        if next_row.peek() == Some(&sim.step) {
+            next_row.next();
+            if morph_fields.samples() == 0 {
+                morph_fields.sample(&sim.particles);
+            }
+            let m = Morphology::measure(
+                sim.time(),
+                &sim.particles,
+                &sim.cells(),
+                &sim.domain,
+                &morph_fields.mean(),
+                morph_fields.nx,
+                config.dpd.density,
+                config.output.pixel,
+            );
+            morphology.push(m.csv_row());
+            morph_fields.clear();
         }
         if next.peek() == Some(&sim.step) {
             next.next();
@@ -165,17 +206,7 @@ fn drive(
             rows.push(obs.csv_row());
             let name = step_file(sim.step);
             write_atomic(&out.join("fields").join(&name), fields.to_csv().as_bytes())?;
-            if config.biofilm.enabled {
-                let m = Morphology::measure(
-                    obs.time,
-                    &sim.particles,
-                    &sim.cells(),
-                    &sim.domain,
-                    &fields.mean(),
-                    fields.nx,
-                    config.dpd.density,
-                );
-                morphology.push(m.csv_row());
+            if growth {
                 write_lines(&out.join("morphology.csv"), MORPHOLOGY_HEADER, &morphology)?;
             }
             if config.output.particles {

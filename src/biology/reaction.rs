@@ -34,6 +34,8 @@ pub struct Reaction {
     threshold: f64,
     /// The time step [time].
     dt: f64,
+    /// Whether wall particles exchange substrate (so take their rates like fluid).
+    walls_exchange: bool,
 }
 
 /// What step 5 did on some particles: its budget terms in fine fixed point (exact sums) and
@@ -80,7 +82,13 @@ impl Reaction {
             kinetics: biofilm.kinetics,
             threshold: spreading::threshold(biofilm),
             dt,
+            walls_exchange: false,
         }
+    }
+
+    /// The same with wall particles taking their exchange rates (`substrate.wall_exchange`).
+    pub fn with_wall_exchange(self, walls_exchange: bool) -> Reaction {
+        Reaction { walls_exchange, ..self }
     }
 
     /// Step 5 on the particles of `kind` with concentrations `c_s`, `c_b` and the exchange rates
@@ -93,7 +101,7 @@ impl Reaction {
         let Reaction { k2, k3, k4, grow_biomass, kinetics, dt, .. } = *self;
         let mut out = Reacted::default();
         for k in 0..n {
-            if kind[k] == ParticleKind::Wall {
+            if kind[k] == ParticleKind::Wall && !self.walls_exchange {
                 continue;
             }
             let mut c = c_s[k] + dt * rate[k];

@@ -51,6 +51,8 @@ pub fn givers(p: &Particles, threshold: f64, givers: &mut Vec<(u32, usize)>) {
 /// and the quantum rule keep 1 and give the rest, division gives half. With no fluid particle in
 /// range the giver keeps 1 and the excess is discarded and counted. `cells` must be built for the
 /// current positions. Converted particles are not fluid any more for later events of the pass.
+/// Without `across_x` no biomass is given across the periodic x boundary (the inlet plane).
+#[allow(clippy::too_many_arguments)]
 pub fn spread(
     p: &mut Particles,
     cells: &CellList,
@@ -58,6 +60,7 @@ pub fn spread(
     givers: &[(u32, usize)],
     rule: SpreadingRule,
     fixed: bool,
+    across_x: bool,
 ) -> Spreading {
     let mut out = Spreading::default();
     for &(_, s) in givers {
@@ -70,7 +73,7 @@ pub fn spread(
             let dx = domain.image_x(p.x[t] - p.x[s]);
             let dy = domain.image_y(p.y[t] - p.y[s]);
             let d2 = dx * dx + dy * dy;
-            if d2 >= R_C * R_C {
+            if d2 >= R_C * R_C || (!across_x && dx != p.x[t] - p.x[s]) {
                 continue;
             }
             let better = match best {
@@ -138,13 +141,31 @@ mod tests {
             let mut p = base.clone();
             let mut list = Vec::new();
             givers(&p, above, &mut list);
-            let out = spread(&mut p, &cells, &domain, &list, rule, true);
+            let out = spread(&mut p, &cells, &domain, &list, rule, true, true);
             assert_eq!(p.c_b[0], giver, "{rule:?}");
             assert!((p.c_b[1] - new).abs() < 1e-15, "{rule:?}");
             assert_eq!(p.kind[1] == ParticleKind::Biofilm, new > 0.0, "{rule:?}");
             assert_eq!(p.kind[2], ParticleKind::Fluid, "{rule:?}: the nearest takes it");
             assert_eq!(p.c_b[3], lone, "{rule:?}");
             assert!((out.discarded - 0.7).abs() < 1e-15, "{rule:?}");
+        }
+    }
+
+    #[test]
+    fn across_the_inlet_plane_only_when_allowed() {
+        let domain = Domain::new([0.0, 0.0], [6.0, 6.0], [true, false]);
+        let mut base = Particles::default();
+        base.push(ParticleKind::Biofilm, 0.1, 3.0);
+        base.c_b[0] = 1.2;
+        base.push(ParticleKind::Fluid, 5.9, 3.0);
+        base.push(ParticleKind::Fluid, 0.8, 3.0);
+        let mut cells = CellList::new(&domain);
+        cells.build(&base.x, &base.y);
+        for (across, taker) in [(true, 1), (false, 2)] {
+            let mut p = base.clone();
+            spread(&mut p, &cells, &domain, &[(0, 0)], SpreadingRule::Divide, true, across);
+            assert_eq!(p.kind[taker], ParticleKind::Biofilm, "across = {across}");
+            assert_eq!(p.kind[3 - taker], ParticleKind::Fluid, "across = {across}");
         }
     }
 }

@@ -6,7 +6,10 @@
 //! time unit is one unit of the paper's t* (Eqs. 10-13 with Pe_b = 1/D and Re_b = 1/nu).
 
 pub mod presets;
+mod rules;
 mod validate;
+
+pub use rules::*;
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -41,26 +44,6 @@ pub struct Config {
     pub run: Run,
     /// What is written and when.
     pub output: Output,
-}
-
-/// Boundary conditions of the box.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum BoxKind {
-    /// Periodic in x and y, no walls: the equilibrium box.
-    Periodic,
-    /// Periodic in x (the flow direction), frozen walls below y = 0 and above y = width.
-    Channel,
-}
-
-/// What happens to a fluid particle that crosses a wall surface (y = 0 or y = width).
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum WallRule {
-    /// Position mirrored, both velocity components reversed: no-slip on average.
-    BounceBack,
-    /// Position mirrored, normal velocity reversed: a slip wall.
-    Specular,
 }
 
 /// Box and walls. Lengths in r_c.
@@ -133,6 +116,15 @@ pub struct Substrate {
     /// Substrate concentration c_s given to every particle at the start and to fluid particles that
     /// re-enter through the inlet (dimensionless, normalised by C_sm); the paper's 1. Range: [0, 1].
     pub inlet_concentration: f64,
+    /// Which re-entering fluid gets the inlet concentration: `every-crossing` (the paper's rule,
+    /// the default) or `net-lap`.
+    pub inlet: InletRule,
+    /// Whether substrate is exchanged across the inlet plane x = 0 (between the fluid about to
+    /// leave and the fluid just in); the paper's `false` (in a periodic box it always is).
+    pub exchange_across_inlet: bool,
+    /// Whether wall particles carry c_s and exchange it like fluid (a porous substratum, starting
+    /// at the inlet concentration); the paper's `false` makes the walls a zero-flux boundary.
+    pub wall_exchange: bool,
 }
 
 /// Biomass kinetics (Eq. 20), spreading and inoculation.
@@ -189,48 +181,15 @@ pub struct Biofilm {
     /// How the Monod sink (Eq. 19) and growth (Eq. 20) are integrated over a step; `coupled` is the
     /// default (accurate at any dt k4 / k2), `split` the scheme used before.
     pub kinetics: KineticsRule,
-}
-
-/// The spreading rule (Sec. II.B): when a biofilm particle gives biomass, and how much.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum SpreadingRule {
-    /// The paper's rule taken literally: at every step a particle above c_b = 1 keeps 1 and hands
-    /// the excess to its nearest fluid neighbour within r_c. The excess of one step is about
-    /// c_b mu dt, so conversions per time grow as 1 / dt: the rule has no limit as dt -> 0.
-    Paper,
-    /// The excess stays on the giver until it holds 1 + `spreading_quantum`; then the giver keeps
-    /// 1 and hands on the rest (a fixed quantum, up to the overshoot of one step).
-    Quantum,
-    /// Division, as in individual-based models when a cell reaches its maximum mass: a particle
-    /// above c_b = 1 shares its biomass equally with its nearest fluid neighbour.
-    Divide,
-}
-
-/// The integration of the sink and growth of one biofilm particle over a step (after the
-/// exchange of Eq. 19 has updated its c_s).
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum KineticsRule {
-    /// One after the other: the Monod sink implicit with the rate linearised at the start of the
-    /// step, then Eq. (20) exactly with the new c_s held fixed. First order in dt, and stiff
-    /// when dt k4 c_b / k2 is not small (1.14 at k4 = 10, dt = 0.01).
-    Split,
-    /// Together: the growth part of Eq. (20) is the sink divided by k4, so c_s + k4 c_b is
-    /// conserved and the pair is solved exactly over the step (a scalar equation, by
-    /// safeguarded Newton); decay by halves before and after (Strang splitting). Where the
-    /// biomass does not grow, the sink with c_b fixed is solved exactly.
-    Coupled,
-}
-
-/// Initial flow of the fluid.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum InitialFlow {
-    /// Fluid at rest (thermal velocities only).
-    Rest,
-    /// Plane Poiseuille profile u(y) = g y (W - y) / (2 nu_initial) added to the thermal velocities.
-    Parabolic,
+    /// Whether a giver may hand biomass to a fluid particle across the inlet plane x = 0; the
+    /// paper's `true` (the plane is periodic for everything but the inlet).
+    pub spread_across_inlet: bool,
+    /// Where the inoculum sites are drawn: `segments` (one per equal segment, the default) or
+    /// `uniform`.
+    pub inoculation: InoculationRule,
+    /// Length kept free of inoculum sites on each side of the inlet plane [r_c]; 0 by default.
+    /// Range: [0, geometry.length / 2).
+    pub inoculation_buffer: f64,
 }
 
 /// Run length and start-up.
@@ -271,6 +230,13 @@ pub struct Output {
     pub panel_times: Vec<f64>,
     /// Whether each output also writes the particle snapshot.
     pub particles: bool,
+    /// Pixel side of the image on which the COMSTAT metrics of morphology.csv are measured
+    /// [r_c]; 0.125, the coarsest pixel whose metrics are within 5% of those at half its size
+    /// (validation case `morphology`; at 0.25 the surface is 5% short). Range: [0.05, 1].
+    pub pixel: f64,
+    /// Time between morphology rows of a growth run besides those at every output [time]; 0
+    /// (the default) writes them at the outputs only. Range: 0, or [dpd.dt, output.interval].
+    pub morphology_interval: f64,
 }
 
 impl Default for Config {
@@ -321,7 +287,15 @@ impl Default for Dpd {
 
 impl Default for Substrate {
     fn default() -> Self {
-        Substrate { enabled: false, lambda_ff: 3.3, alpha: 0.0, inlet_concentration: 1.0 }
+        Substrate {
+            enabled: false,
+            lambda_ff: 3.3,
+            alpha: 0.0,
+            inlet_concentration: 1.0,
+            inlet: InletRule::EveryCrossing,
+            exchange_across_inlet: false,
+            wall_exchange: false,
+        }
     }
 }
 
@@ -344,6 +318,9 @@ impl Default for Biofilm {
             spreading: SpreadingRule::Divide,
             spreading_quantum: 0.5,
             kinetics: KineticsRule::Coupled,
+            spread_across_inlet: true,
+            inoculation: InoculationRule::Segments,
+            inoculation_buffer: 0.0,
         }
     }
 }
@@ -363,7 +340,15 @@ impl Default for Run {
 
 impl Default for Output {
     fn default() -> Self {
-        Output { bins: [60, 30], interval: 10.0, sample_every: 10, panel_times: Vec::new(), particles: true }
+        Output {
+            bins: [60, 30],
+            interval: 10.0,
+            sample_every: 10,
+            panel_times: Vec::new(),
+            particles: true,
+            pixel: 0.125,
+            morphology_interval: 0.0,
+        }
     }
 }
 

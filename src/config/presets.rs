@@ -66,7 +66,8 @@ fn growth(c: &mut Config, k4: f64, g: f64, duration: f64, panels: &[f64]) {
     c.run.nu_initial = NU_MEASURED;
     c.run.equilibration = 50.0;
     c.run.duration = duration;
-    c.output.interval = 20.0;
+    c.output.interval = 10.0;
+    c.output.morphology_interval = 1.0;
     c.output.panel_times = panels.to_vec();
 }
 

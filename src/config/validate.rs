@@ -130,6 +130,12 @@ impl Config {
             b.spreading_quantum,
             "(0, 1]",
         )?;
+        require(
+            b.inoculation_buffer.is_finite() && b.inoculation_buffer >= 0.0 && b.inoculation_buffer < 0.5 * g.length,
+            "biofilm.inoculation_buffer",
+            b.inoculation_buffer,
+            "[0, geometry.length / 2)",
+        )?;
         require(b.s_bb.is_finite() && b.s_bb >= 0.0, "biofilm.s_bb", b.s_bb, ">= 0")?;
         require(b.s_bw.is_finite() && b.s_bw >= 0.0, "biofilm.s_bw", b.s_bw, ">= 0")?;
         require(b.r_e.is_finite() && b.r_e > 0.0 && b.r_e < b.r_0, "biofilm.r_e", b.r_e, "(0, biofilm.r_0)")?;
@@ -184,6 +190,13 @@ impl Config {
                 short(o.interval)
             )));
         }
+        require((0.05..=1.0).contains(&o.pixel), "output.pixel", o.pixel, "[0.05, 1]")?;
+        require(
+            o.morphology_interval == 0.0 || (o.morphology_interval >= d.dt && o.morphology_interval <= o.interval),
+            "output.morphology_interval",
+            o.morphology_interval,
+            "0, or [dpd.dt, output.interval]",
+        )?;
         require(o.sample_every >= 1, "output.sample_every", o.sample_every, ">= 1")?;
         for &t in &o.panel_times {
             require(

@@ -60,6 +60,10 @@ fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
 }
 
+/// Particle fields added after checkpoints were first written: one that lacks them restores
+/// them as 0 (the value they start at).
+const ADDED_FIELDS: &[&str] = &["laps_behind"];
+
 impl Checkpoint {
     /// The checkpoint of `sim`, with the observables rows written so far.
     pub fn of(
@@ -127,9 +131,13 @@ impl Checkpoint {
             .collect::<Result<Vec<_>, _>>()?;
         let mut particles = Particles { id: self.id.clone(), kind, ..Particles::default() };
         for (name, values) in particles.float_fields_mut() {
-            let stored = fields
-                .get(name)
-                .ok_or_else(|| ConfigError(format!("invalid checkpoint: no particle field {name:?}")))?;
+            let Some(stored) = fields.get(name) else {
+                if ADDED_FIELDS.contains(&name) {
+                    *values = vec![0.0; n];
+                    continue;
+                }
+                return Err(ConfigError(format!("invalid checkpoint: no particle field {name:?}")));
+            };
             *values = stored.iter().map(|&b| f64::from_bits(b)).collect();
         }
         if let Some(extra) = fields.keys().find(|k| !Particles::FLOAT_FIELDS.contains(&k.as_str())) {

@@ -13,7 +13,7 @@
 //! - `DIR/particles.pvd` and `DIR/fields.pvd`: VTK Collections listing each `.vtu` (`.vti`) with its
 //!   time, so ParaView opens the run as one time series.
 //! - `DIR/particles.xyz`: extended XYZ, one frame per output, in id order; the comment line is
-//!   `Lattice="Lx 0 0 0 Ly 0 0 0 1" Origin="0 y0 0" Properties=id:I:1:species:S:1:pos:R:3:velo:R:3:c_s:R:1:c_b:R:1 Time=t Step=s pbc="T F F"`
+//!   `Lattice="Lx 0 0 0 Ly 0 0 0 1" Origin="0 y0 0" Properties=id:I:1:species:S:1:pos:R:3:velo:R:3:c_s:R:1:c_b:R:1:laps_behind:R:1 Time=t Step=s pbc="T F F"`
 //!   (`pbc="T T F"` for the periodic box), species `fluid`, `biofilm` or `wall`.
 //!
 //! Everything is ASCII. Floats are written with Rust's shortest round-trip formatting (`{:e}` for
@@ -107,7 +107,7 @@ fn ints<T: std::fmt::Display>(values: impl Iterator<Item = T>, per_line: usize) 
 
 /// The particles as a VTK XML UnstructuredGrid (`.vtu`, ASCII) at `time`: one vertex cell per
 /// particle at (x, y, 0), in id order, with point data `id`, `kind`, `velocity` and every carried
-/// scalar of the field list (`c_s`, `c_b`).
+/// scalar of the field list (`c_s`, `c_b`, `laps_behind`).
 pub fn vtu_string(p: &Particles, time: f64) -> String {
     let order = p.slots_by_id();
     let n = p.len();
@@ -191,7 +191,7 @@ pub fn pvd_string(entries: &[(f64, String)]) -> String {
 
 /// One extended-XYZ frame of the particles at `time` (step `step`) in id order: the count line,
 /// the comment line (lattice and origin from `domain`, `pbc` from its periodicity), then one row
-/// `id species x y 0 vx vy 0` and the carried scalars (`c_s c_b`) per particle.
+/// `id species x y 0 vx vy 0` and the carried scalars (`c_s c_b laps_behind`) per particle.
 pub fn xyz_frame(p: &Particles, domain: &Domain, step: u64, time: f64) -> String {
     let mut out = String::with_capacity(p.len() * 150 + 256);
     writeln!(out, "{}", p.len()).expect("write to String");

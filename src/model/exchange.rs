@@ -14,13 +14,16 @@ pub struct ExchangeParams {
     /// 2 lambda / alpha [1 / time], the squared amplitude factor of the fluctuating exchange;
     /// 0 when the fluctuations are off (alpha = 0 in the config).
     pub noise_factor: f64,
+    /// Whether wall particles carry substrate and exchange it like fluid (a porous substratum);
+    /// otherwise the walls are a zero-flux boundary.
+    pub walls: bool,
 }
 
 impl ExchangeParams {
     /// From the configured lambda_ff [1 / time] and alpha [dimensionless, 0 = off].
     pub fn new(lambda_ff: f64, alpha: f64) -> ExchangeParams {
         let noise_factor = if alpha > 0.0 { 2.0 * lambda_ff / alpha } else { 0.0 };
-        ExchangeParams { lambda: lambda_ff, noise_factor }
+        ExchangeParams { lambda: lambda_ff, noise_factor, walls: false }
     }
 }
 

@@ -26,11 +26,11 @@ pub const EXCHANGED: [usize; 1] = [crate::particles::scalar::c_s];
 /// The bond of pairs without one: strength 0 and r_0 = 0, whose force is exactly 0.
 const NO_BOND: Bond = Bond { strength: 0.0, r_e: 1.0, r_0: 0.0 };
 
-/// Whether particles of `kind` carry substrate: fluid and biofilm, not walls (the substratum is
-/// a no-flux boundary).
+/// Whether particles of `kind` carry substrate under `exchange`: fluid and biofilm, and walls
+/// only where they exchange (otherwise the substratum is a no-flux boundary).
 #[inline]
-pub fn carries_substrate(kind: ParticleKind) -> bool {
-    kind != ParticleKind::Wall
+pub fn carries_substrate(kind: ParticleKind, exchange: &ExchangeParams) -> bool {
+    kind != ParticleKind::Wall || exchange.walls
 }
 
 /// The paper's pair model for one simulation: per pair of kinds (index
@@ -77,7 +77,8 @@ impl PaperModel {
         }
         let force = KindPairs::from_fn(|a, b| of(a, b).is_some_and(|(p, q)| table.active(p, q)));
         let exchanges = KindPairs::from_fn(|a, b| {
-            exchange.is_some() && of(a, b).is_some_and(|(p, q)| carries_substrate(p) && carries_substrate(q))
+            exchange
+                .is_some_and(|e| of(a, b).is_some_and(|(p, q)| carries_substrate(p, &e) && carries_substrate(q, &e)))
         });
         PaperModel {
             strength: KindPairs::from_fn(|a, b| of(a, b).map_or(0.0, |(p, q)| table.coefficients(p, q).a)),
@@ -149,7 +150,10 @@ impl PairModel<1> for PaperModel {
 
     /// Walls: wall-wall pairs carry neither force (walls never move) nor substrate.
     fn silent(&self) -> KindSet {
-        KindSet::of(|k| ParticleKind::from_index(k) == Some(ParticleKind::Wall))
+        // Walls exert no force on each other; they exchange with each other only as a porous
+        // substratum.
+        let walls_exchange = self.exchange.is_some_and(|e| e.walls);
+        KindSet::of(|k| ParticleKind::from_index(k) == Some(ParticleKind::Wall) && !walls_exchange)
     }
 
     fn pair(&self, p: &Pair<1>) -> PairResult<1> {
@@ -245,7 +249,8 @@ pub fn paper_reference(
                 out.fy[i] += f.total() * ey;
             }
             let across_x = dx != raw_dx;
-            let exchanges = carries_substrate(ki) && carries_substrate(kj) && (exchange_across_x || !across_x);
+            let exchanges = exchange.is_some_and(|e| carries_substrate(ki, &e) && carries_substrate(kj, &e))
+                && (exchange_across_x || !across_x);
             if let (Some(e), true) = (&exchange, exchanges) {
                 // The kernel gives the rate into the particle of the smaller id.
                 let xi = unit_variance(words[WORD_SUBSTRATE]);

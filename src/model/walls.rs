@@ -11,7 +11,7 @@ use std::hint::select_unpredictable;
 
 use multiversion::multiversion;
 
-use crate::config::WallRule;
+use crate::config::{InletRule, WallRule};
 use crate::engine::fixed::to_fine;
 use crate::model::dpd::Mobility;
 use crate::particles::{Chunk, ParticleKind};
@@ -30,6 +30,8 @@ pub struct Walls {
 pub struct Inlet {
     /// Inlet concentration c_s (dimensionless).
     pub concentration: f64,
+    /// Which crossings it resets.
+    pub rule: InletRule,
 }
 
 /// One particle's velocity and predicted velocity [r_c / time].
@@ -72,7 +74,8 @@ fn wrap(x: f64, l: f64) -> f64 {
 /// Applies the boundaries to every mobile particle of `p` after it moved: periodic wrap in x
 /// (and in y for a periodic box of height `ly` starting at y = 0), wall reflection in a channel,
 /// and the inlet: fluid that leaves through the outlet (x >= length) re-enters at x = 0 with the
-/// inlet concentration. `pred` are the chunk's predicted velocities [r_c / time]. Returns the
+/// inlet concentration (by the `net-lap` rule only once it has made up its backward crossings,
+/// counted in `laps_behind`). `pred` are the chunk's predicted velocities [r_c / time]. Returns the
 /// substrate added by the inlet (the sum of c_in - c_s over re-entering particles,
 /// dimensionless) in the fine fixed point of [`crate::engine::fixed::to_fine`], whose sums over chunks
 /// are exact.
@@ -94,9 +97,24 @@ pub fn apply_boundaries(
     // The inlet first (a rare branch), before the positions wrap.
     let mut inflow = 0;
     if let Some(inlet) = inlet {
-        let c_s = &mut p.c_s[..n];
+        let (c_s, behind) = (&mut p.c_s[..n], &mut p.laps_behind[..n]);
         for k in 0..n {
-            if x[k] >= lx && kind[k] == ParticleKind::Fluid {
+            if kind[k] != ParticleKind::Fluid {
+                continue;
+            }
+            let counts = match inlet.rule {
+                InletRule::EveryCrossing => x[k] >= lx,
+                InletRule::NetLap if x[k] < 0.0 => {
+                    behind[k] += 1.0;
+                    false
+                }
+                InletRule::NetLap if x[k] >= lx && behind[k] > 0.0 => {
+                    behind[k] -= 1.0;
+                    false
+                }
+                InletRule::NetLap => x[k] >= lx,
+            };
+            if counts {
                 inflow += to_fine(inlet.concentration - c_s[k]);
                 c_s[k] = inlet.concentration;
             }
@@ -145,5 +163,38 @@ mod tests {
         assert_eq!(wrap(3.0, 10.0), 3.0);
         // -1e-17 + 10 rounds to 10, outside [0, 10): it becomes 0.
         assert_eq!(wrap(-1e-17, 10.0), 0.0);
+    }
+
+    #[test]
+    fn the_net_lap_inlet_resets_only_a_new_lap() {
+        use crate::particles::Particles;
+        let (lx, ly) = (10.0, 4.0);
+        let run = |rule: InletRule, moves: &[f64]| {
+            let mut p = Particles::default();
+            p.push(ParticleKind::Fluid, 5.0, 2.0);
+            let inlet = Inlet { concentration: 1.0, rule };
+            let mut resets = 0;
+            for &dx in moves {
+                p.x[0] += dx;
+                p.c_s[0] = 0.0;
+                let (mut px, mut py) = (vec![0.0], vec![0.0]);
+                let mut chunk = p.chunks(1).next().expect("one chunk");
+                let inflow = apply_boundaries(
+                    &mut chunk,
+                    (&mut px, &mut py),
+                    Mobility { biofilm_moves: false },
+                    lx,
+                    ly,
+                    None,
+                    Some(&inlet),
+                );
+                resets += usize::from(inflow > 0);
+            }
+            resets
+        };
+        // Back across the plane, forward again (thermal), then a full lap forward.
+        let moves = [-5.5, 1.0, 10.0];
+        assert_eq!(run(InletRule::EveryCrossing, &moves), 2);
+        assert_eq!(run(InletRule::NetLap, &moves), 1);
     }
 }

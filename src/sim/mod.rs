@@ -197,10 +197,10 @@ fn domain_of(config: &Config) -> Domain {
     }
 }
 
-/// Whether substrate crosses the periodic x boundary: only in a periodic box; in a channel that
-/// boundary is the inlet/outlet plane.
+/// Whether substrate crosses the periodic x boundary: always in a periodic box; in a channel,
+/// where that boundary is the inlet plane, only with `substrate.exchange_across_inlet`.
 fn exchange_across_x(config: &Config) -> bool {
-    config.geometry.kind == BoxKind::Periodic
+    config.geometry.kind == BoxKind::Periodic || config.substrate.exchange_across_inlet
 }
 
 #[cfg(test)]

@@ -46,7 +46,7 @@ impl Simulation {
         if config.substrate.enabled {
             let c0 = config.substrate.inlet_concentration;
             for k in 0..sim.particles.len() {
-                if sim.particles.kind[k] != ParticleKind::Wall {
+                if sim.particles.kind[k] != ParticleKind::Wall || config.substrate.wall_exchange {
                     sim.particles.c_s[k] = c0;
                 }
             }
@@ -81,8 +81,10 @@ impl Simulation {
         let n = particles.len();
         let channel = config.geometry.kind == BoxKind::Channel;
         let table = PairTable::new(&config.dpd, &config.biofilm, mobility);
-        let exchange =
-            config.substrate.enabled.then(|| ExchangeParams::new(config.substrate.lambda_ff, config.substrate.alpha));
+        let exchange = config.substrate.enabled.then(|| ExchangeParams {
+            walls: config.substrate.wall_exchange,
+            ..ExchangeParams::new(config.substrate.lambda_ff, config.substrate.alpha)
+        });
         Simulation {
             config: config.clone(),
             particles,
@@ -99,7 +101,7 @@ impl Simulation {
             mobility,
             walls: channel.then_some(Walls { width: config.geometry.width, rule: config.geometry.wall_rule }),
             inlet: (channel && config.substrate.enabled)
-                .then_some(Inlet { concentration: config.substrate.inlet_concentration }),
+                .then_some(Inlet { concentration: config.substrate.inlet_concentration, rule: config.substrate.inlet }),
             exchange,
             noise_stream,
             work: Workspace::default(),

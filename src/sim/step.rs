@@ -261,6 +261,7 @@ impl Simulation {
                     let b = &self.config.biofilm;
                     let fixed = !self.mobility.biofilm_moves;
                     let seed = self.config.seed;
+                    let sites = inoculation::Sites { rule: b.inoculation, buffer: b.inoculation_buffer };
                     inoculation::inoculate(
                         &mut self.particles,
                         b.inoculum,
@@ -268,6 +269,7 @@ impl Simulation {
                         &self.domain,
                         seed,
                         fixed,
+                        sites,
                     );
                     self.inoculated = true;
                 }
@@ -303,7 +305,9 @@ impl Simulation {
             lambda: dpd.verlet_lambda,
             step: self.step,
             limits: self.health_limits(),
-            reaction: self.exchange.is_some().then(|| Reaction::new(&self.config.biofilm, dpd.dt)),
+            reaction: self.exchange.is_some().then(|| {
+                Reaction::new(&self.config.biofilm, dpd.dt).with_wall_exchange(self.config.substrate.wall_exchange)
+            }),
         }
     }
 
@@ -383,7 +387,9 @@ impl Simulation {
     /// last phase), public for the benchmarks.
     pub fn transport_and_react(&mut self, dt: f64) {
         let p = &mut self.particles;
-        let reacted = Reaction::new(&self.config.biofilm, dt).react(&p.kind, &self.rate, &mut p.c_s, &mut p.c_b);
+        let reacted = Reaction::new(&self.config.biofilm, dt)
+            .with_wall_exchange(self.config.substrate.wall_exchange)
+            .react(&p.kind, &self.rate, &mut p.c_s, &mut p.c_b);
         self.budget.add_reactions(&reacted);
         self.spread(reacted);
     }
@@ -403,8 +409,8 @@ impl Simulation {
             self.cells_current = true;
         }
         let fixed = !self.mobility.biofilm_moves;
-        let rule = self.config.biofilm.spreading;
-        let s = spreading::spread(p, &self.cells, &self.domain, &self.spread_scratch, rule, fixed);
+        let (rule, across) = (self.config.biofilm.spreading, self.config.biofilm.spread_across_inlet);
+        let s = spreading::spread(p, &self.cells, &self.domain, &self.spread_scratch, rule, fixed, across);
         self.budget.biomass_discarded += s.discarded;
         true
     }

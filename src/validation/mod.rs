@@ -33,6 +33,7 @@ pub const SPECS: &[(&str, &str)] = &[
     spec!("elasticity"),
     spec!("detachment"),
     spec!("trends"),
+    spec!("morphology"),
     spec!("continuum"),
     spec!("crossval"),
     spec!("convergence"),
@@ -82,6 +83,12 @@ pub struct CaseSpec {
     pub quick: toml::Table,
     /// The checks.
     pub check: Vec<CheckSpec>,
+    /// Claims declared by the `trends` case, read by `app::claims`.
+    #[serde(default)]
+    pub claim: Vec<toml::Table>,
+    /// Model variants declared by the `trends` case, read by `app::claims`.
+    #[serde(default)]
+    pub variant: Vec<toml::Table>,
 }
 
 /// A measured value with its standard error (0 when exact).

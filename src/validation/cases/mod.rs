@@ -11,6 +11,7 @@ mod elasticity;
 mod highflow;
 mod momentum;
 mod monod;
+mod morphology;
 mod neighbours;
 mod penetration;
 mod poiseuille;
@@ -31,6 +32,12 @@ pub fn run(name: &str, size: &toml::Table) -> Result<(Vec<Measurement>, Option<S
     if name == "convergence" {
         return convergence::convergence(size).map(|(m, table)| (m, Some(table)));
     }
+    if name == "trends" {
+        return trends::trends(size);
+    }
+    if name == "morphology" {
+        return morphology::morphology(size);
+    }
     let measurements = match name {
         "temperature" => temperature::temperature(size),
         "momentum" => momentum::momentum(size),
@@ -43,7 +50,6 @@ pub fn run(name: &str, size: &toml::Table) -> Result<(Vec<Measurement>, Option<S
         "budgets" => budgets::budgets(size),
         "elasticity" => elasticity::elasticity(size),
         "detachment" => detachment::detachment(size),
-        "trends" => trends::trends(size),
         "continuum" => continuum::continuum(size),
         "crossval" => crossval::crossval(size),
         "highflow" => highflow::highflow(size),

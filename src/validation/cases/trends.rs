@@ -1,18 +1,19 @@
-//! The `trends` case: the paper's claims over seeds.
+//! The `trends` case: the paper's claims over seeds, on their declared metrics.
 
 use super::*;
+use crate::app::claims::{Judging, Series, claim_presets, markdown, outcomes};
 
-/// The paper's claims (a)-(e) over seeds (see `paper.rs`): for each claim, the number of claimed
-/// steps (of two) that hold by more than 2 combined standard errors.
-pub(super) fn trends(size: &toml::Table) -> Result<Vec<Measurement>, String> {
+/// The claims (a)-(f) (`app/claims.rs`): for each, the fraction of judged steps at matched
+/// biovolume that hold; the table of every value and verdict is printed beside the rows.
+pub(super) fn trends(size: &toml::Table) -> Result<(Vec<Measurement>, Option<String>), String> {
     let dir = std::env::temp_dir().join(format!("biofilm-dpd-trends-{}", std::process::id()));
-    let presets = ["fig2", "fig3", "fig4", "fig6-slow", "fig6", "fig6-fast"];
-    let results = crate::app::paper::run_all(&dir, &presets, param(size, "seeds")? as u64, param(size, "scale")?, 600);
+    let presets = claim_presets();
+    let names: Vec<&str> = presets.iter().map(String::as_str).collect();
+    let results =
+        crate::app::paper::run_all(&dir, &names, param(size, "seeds")? as u64, param(size, "scale")?, 600, &[]);
     let _ = std::fs::remove_dir_all(&dir);
-    let results = results?;
-    Ok(crate::app::paper::trends(&results)
-        .into_iter()
-        .zip(["a", "b", "c", "d", "e"])
-        .map(|(t, id)| measured(&format!("claim_{id}"), t.steps.iter().filter(|&&s| s).count() as f64, 0.0))
-        .collect())
+    let series: Vec<Series> = results?.into_iter().map(|r| r.series).collect();
+    let all = outcomes(&series, &Judging::of(size));
+    let rows = all.iter().map(|o| measured(&format!("claim_{}", o.claim.id), o.verdict().1, 0.0)).collect();
+    Ok((rows, Some(format!("trends: the claims on their declared metrics\n\n{}", markdown(&all)))))
 }
