@@ -18,7 +18,8 @@ pub const METRICS: &[(&str, &str)] = &[
 ];
 
 /// (x, mean, s.e.) of `metric` over the seeds of `preset`, at each output time (`by_biovolume`:
-/// at a grid of biovolumes), where at least two seeds have a value before blocking.
+/// at a grid of biovolumes, where the biovolume itself is replaced by the time taken to reach
+/// it), where at least two seeds have a value before blocking.
 fn curve(series: &[Series], preset: &str, metric: &str, by_biovolume: bool) -> Vec<(f64, f64, f64)> {
     let runs: Vec<&Series> = series.iter().filter(|s| s.preset == preset).collect();
     let xs: Vec<f64> = if by_biovolume {
@@ -32,8 +33,10 @@ fn curve(series: &[Series], preset: &str, metric: &str, by_biovolume: bool) -> V
         .filter_map(|x| {
             let v: Vec<f64> = runs
                 .iter()
-                .filter_map(|s| {
-                    if by_biovolume { s.at_biovolume(metric, x).ok().map(|v| v.1) } else { s.at_time(metric, x).ok() }
+                .filter_map(|s| match (by_biovolume, metric) {
+                    (true, "biovolume") => s.at_biovolume(metric, x).ok().map(|v| v.0),
+                    (true, _) => s.at_biovolume(metric, x).ok().map(|v| v.1),
+                    (false, _) => s.at_time(metric, x).ok(),
                 })
                 .filter(|v| v.is_finite())
                 .collect();
@@ -74,7 +77,8 @@ pub fn plot_sweep(series: &[Series], conditions: &[(&str, &str)], title: &str, p
                 .build_cartesian_2d(x0..x1.max(x0 + 1e-6), (y0 - pad)..(y1 + pad))
                 .map_err(|e| e.to_string())?;
             let x_desc = if by_biovolume { "biovolume [r_c]" } else { "time from inoculation" };
-            chart.configure_mesh().x_desc(x_desc).y_desc(label).draw().map_err(|e| e.to_string())?;
+            let y_desc = if by_biovolume && metric == "biovolume" { "time to reach it" } else { label };
+            chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).draw().map_err(|e| e.to_string())?;
             for ((c, (_, name)), colour) in curves.iter().zip(conditions).zip(colours) {
                 let band: Vec<(f64, f64)> =
                     c.iter().map(|p| (p.0, p.1 + p.2)).chain(c.iter().rev().map(|p| (p.0, p.1 - p.2))).collect();
