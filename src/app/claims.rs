@@ -59,20 +59,20 @@ pub struct Claim {
     pub secondary: Vec<Secondary>,
 }
 
+/// The spec's claims and variants (its other tables are the harness's).
 #[derive(Deserialize)]
-struct Claims {
+struct Declared {
     claim: Vec<Claim>,
+    variant: Vec<Variant>,
+}
+
+fn declared() -> Declared {
+    toml::from_str(SPEC).expect("validation/trends.toml declares its claims and variants")
 }
 
 /// The declared claims.
 pub fn claims() -> Vec<Claim> {
-    let parsed: Claims = toml::from_str::<toml::Table>(SPEC)
-        .ok()
-        .and_then(|mut t| t.remove("claim"))
-        .map(|c| toml::Table::from_iter([("claim".to_string(), c)]))
-        .and_then(|t| t.try_into().ok())
-        .expect("validation/trends.toml declares its claims");
-    parsed.claim
+    declared().claim
 }
 
 /// The distinct presets the claims compare, in the order they first appear.
@@ -356,14 +356,7 @@ pub struct Variant {
 
 /// The declared variants.
 pub fn variants() -> Vec<Variant> {
-    #[derive(Deserialize)]
-    struct Variants {
-        variant: Vec<Variant>,
-    }
-    let table: toml::Table = toml::from_str(SPEC).expect("validation/trends.toml parses");
-    let v = table.get("variant").cloned().expect("validation/trends.toml declares its variants");
-    let parsed: Variants = toml::Table::from_iter([("variant".to_string(), v)]).try_into().expect("variants parse");
-    parsed.variant
+    declared().variant
 }
 
 /// The judging parameters of one size of the spec (`[full]` or `[quick]`).

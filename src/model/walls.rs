@@ -97,26 +97,33 @@ pub fn apply_boundaries(
     // The inlet first (a rare branch), before the positions wrap.
     let mut inflow = 0;
     if let Some(inlet) = inlet {
-        let (c_s, behind) = (&mut p.c_s[..n], &mut p.laps_behind[..n]);
-        for k in 0..n {
-            if kind[k] != ParticleKind::Fluid {
-                continue;
+        let c_s = &mut p.c_s[..n];
+        let mut reset = |k: usize, c_s: &mut [f64]| {
+            inflow += to_fine(inlet.concentration - c_s[k]);
+            c_s[k] = inlet.concentration;
+        };
+        match inlet.rule {
+            InletRule::EveryCrossing => {
+                for k in 0..n {
+                    if x[k] >= lx && kind[k] == ParticleKind::Fluid {
+                        reset(k, c_s);
+                    }
+                }
             }
-            let counts = match inlet.rule {
-                InletRule::EveryCrossing => x[k] >= lx,
-                InletRule::NetLap if x[k] < 0.0 => {
-                    behind[k] += 1.0;
-                    false
+            InletRule::NetLap => {
+                let behind = &mut p.laps_behind[..n];
+                for k in 0..n {
+                    if kind[k] != ParticleKind::Fluid {
+                        continue;
+                    }
+                    if x[k] < 0.0 {
+                        behind[k] += 1.0;
+                    } else if x[k] >= lx && behind[k] > 0.0 {
+                        behind[k] -= 1.0;
+                    } else if x[k] >= lx {
+                        reset(k, c_s);
+                    }
                 }
-                InletRule::NetLap if x[k] >= lx && behind[k] > 0.0 => {
-                    behind[k] -= 1.0;
-                    false
-                }
-                InletRule::NetLap => x[k] >= lx,
-            };
-            if counts {
-                inflow += to_fine(inlet.concentration - c_s[k]);
-                c_s[k] = inlet.concentration;
             }
         }
     }
