@@ -9,7 +9,7 @@
 //! - biovolume: biomass pixels times the pixel area over the substratum length [r_c^2 / r_c];
 //! - thickness at a column: the height of its highest biomass pixel above the substratum, 0 without
 //!   biomass (COMSTAT ignores voids below it); mean and maximum over all columns; the distribution
-//!   is the list itself (thickness.csv);
+//!   is the list itself (a run's `thickness/<step>.csv` at every output);
 //! - roughness coefficient R_a* = (1/N) sum |L_i - L_mean| / L_mean over the N columns (COMSTAT);
 //! - surface to biovolume: biomass pixel faces that touch liquid, times the pixel side, over the
 //!   biomass area [1/r_c] (faces on the substratum are not surface); the same faces over the

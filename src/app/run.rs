@@ -1,8 +1,9 @@
 //! The run driver: equilibration, inoculation, growth, and the outputs of a run directory.
 
+use crate::analysis::comstat::Raster;
 use crate::analysis::fields::FieldAccumulator;
 use crate::analysis::fragments::{EVENTS_HEADER, FRAGMENTS_HEADER, FragmentTracker, find_fragments};
-use crate::analysis::morphology::{HEADER as MORPHOLOGY_HEADER, Morphology};
+use crate::analysis::morphology::{HEADER as MORPHOLOGY_HEADER, Morphology, channel_width};
 use crate::analysis::observables::{HEADER, Observables};
 use crate::config::Config;
 use crate::engine::simd::Instructions;
@@ -68,6 +69,19 @@ pub fn morphology_steps(config: &Config) -> Vec<u64> {
         steps.dedup();
     }
     steps
+}
+
+/// The thickness distribution of COMSTAT at the current state: per column of the channel's image
+/// (pixels of `pixel` [r_c]), its centre x and the height of its top biomass pixel [r_c].
+fn thickness_csv(sim: &Simulation, pixel: f64) -> String {
+    let width = channel_width(&sim.domain);
+    let thickness = Raster::of_particles(&sim.particles, &sim.domain, width, pixel).thickness();
+    let dx = sim.domain.length[0] / thickness.len() as f64;
+    let mut csv = String::from("x,thickness\n");
+    for (i, t) in thickness.iter().enumerate() {
+        csv.push_str(&format!("{:.4},{t:.4}\n", (i as f64 + 0.5) * dx));
+    }
+    csv
 }
 
 /// File name of an output step.
@@ -137,14 +151,18 @@ fn drive(
     if config.output.particles {
         create_dir(&out.join("particles"))?;
     }
+    if config.biofilm.enabled {
+        create_dir(&out.join("thickness"))?;
+    }
     write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
     let steps = output_steps(&config);
     let total = *steps.last().expect("at least the last step");
     let mut fields = FieldAccumulator::new(&sim.domain, config.output.bins[0], config.output.bins[1]);
-    // The fields of the morphology rows, averaged since the last row (the output's fields when
-    // rows come with the outputs only).
+    // The fields of the morphology rows, averaged since the last row: their own accumulator when
+    // rows come between the outputs, else the output's.
     let mut morph_fields = fields.clone();
     let growth = config.biofilm.enabled;
+    let between = growth && config.output.morphology_interval > 0.0;
     let morph_steps = if growth { morphology_steps(&config) } else { Vec::new() };
     let mut observables = vec![Observables::measure(&sim)];
     let bar = match progress {
@@ -174,27 +192,30 @@ fn drive(
         sim.step_health()?;
         if sim.step.is_multiple_of(config.output.sample_every) {
             fields.sample(&sim.particles);
-            if growth {
+            if between {
                 morph_fields.sample(&sim.particles);
             }
         }
         if next_row.peek() == Some(&sim.step) {
             next_row.next();
-            if morph_fields.samples() == 0 {
-                morph_fields.sample(&sim.particles);
+            let acc = if between { &mut morph_fields } else { &mut fields };
+            if acc.samples() == 0 {
+                acc.sample(&sim.particles);
             }
             let m = Morphology::measure(
                 sim.time(),
                 &sim.particles,
                 &sim.cells(),
                 &sim.domain,
-                &morph_fields.mean(),
-                morph_fields.nx,
+                &acc.mean(),
+                acc.nx,
                 config.dpd.density,
                 config.output.pixel,
             );
             morphology.push(m.csv_row());
-            morph_fields.clear();
+            if between {
+                morph_fields.clear();
+            }
         }
         if next.peek() == Some(&sim.step) {
             next.next();
@@ -208,6 +229,7 @@ fn drive(
             write_atomic(&out.join("fields").join(&name), fields.to_csv().as_bytes())?;
             if growth {
                 write_lines(&out.join("morphology.csv"), MORPHOLOGY_HEADER, &morphology)?;
+                write_atomic(&out.join("thickness").join(&name), thickness_csv(&sim, config.output.pixel).as_bytes())?;
             }
             if config.output.particles {
                 write_atomic(&out.join("particles").join(&name), particles_csv(&sim.particles).as_bytes())?;
