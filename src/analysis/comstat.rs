@@ -21,6 +21,7 @@
 //!
 //! The x direction is periodic; pixels at both ends are neighbours.
 
+use crate::engine::cells::CellList;
 use crate::engine::domain::Domain;
 use crate::particles::{ParticleKind, Particles};
 
@@ -69,47 +70,27 @@ pub struct Comstat {
 }
 
 impl Raster {
-    /// The image of the channel 0 <= y <= `width` of `domain` in `p`, pixels of side about `pixel`
-    /// (the number of columns and rows rounded so that they tile the channel exactly).
-    pub fn of_particles(p: &Particles, domain: &Domain, width: f64, pixel: f64) -> Raster {
+    /// The image of the channel 0 <= y <= `width` of `domain` in `p` (with `cells` built for it),
+    /// pixels of side about `pixel` (the number of columns and rows rounded so that they tile the
+    /// channel exactly). The nearest particle to a pixel centre is sought among the cell list's
+    /// neighbourhood of it, which holds every particle within r_c (at the densities DPD runs the
+    /// nearest is much closer; a centre with none there is taken as liquid).
+    pub fn of_particles(p: &Particles, cells: &CellList, domain: &Domain, width: f64, pixel: f64) -> Raster {
         let lx = domain.length[0];
         let nx = (lx / pixel).round().max(1.0) as usize;
         let ny = (width / pixel).round().max(1.0) as usize;
         let (px, py) = (lx / nx as f64, width / ny as f64);
-        // Unit buckets from y = -1 to width + 1: the nearest particle to any point of the channel
-        // lies within the 3 x 3 buckets around it at the densities DPD runs (a point more than
-        // r_c from every particle is taken as liquid).
-        let bx = lx.floor().max(1.0) as usize;
-        let by = (width + 2.0).ceil() as usize;
-        let (sx, sy) = (bx as f64 / lx, 1.0);
-        let mut buckets: Vec<Vec<usize>> = vec![Vec::new(); bx * by];
-        for k in 0..p.len() {
-            let y = p.y[k] + 1.0;
-            if y < 0.0 || y >= by as f64 {
-                continue;
-            }
-            let ix = ((p.x[k] * sx) as usize).min(bx - 1);
-            buckets[(y * sy) as usize * bx + ix].push(k);
-        }
         let mut pixels = Vec::with_capacity(nx * ny);
         for iy in 0..ny {
             for ix in 0..nx {
                 let (x, y) = ((ix as f64 + 0.5) * px, (iy as f64 + 0.5) * py);
-                let (cx, cy) = (((x * sx) as usize).min(bx - 1), ((y + 1.0) * sy) as usize);
                 let mut best: Option<(f64, u32, ParticleKind)> = None;
-                for dy in [-1isize, 0, 1] {
-                    let row = cy as isize + dy;
-                    if row < 0 || row >= by as isize {
-                        continue;
-                    }
-                    for dx in [bx - 1, 0, 1] {
-                        for &k in &buckets[row as usize * bx + (cx + dx) % bx] {
-                            let ex = domain.image_x(p.x[k] - x);
-                            let d2 = ex * ex + (p.y[k] - y).powi(2);
-                            if best.is_none_or(|(bd, bid, _)| d2 < bd || (d2 == bd && p.id[k] < bid)) {
-                                best = Some((d2, p.id[k], p.kind[k]));
-                            }
-                        }
+                for k in cells.neighbourhood(x, y) {
+                    let k = k as usize;
+                    let ex = domain.image_x(p.x[k] - x);
+                    let d2 = ex * ex + (p.y[k] - y).powi(2);
+                    if best.is_none_or(|(bd, bid, _)| d2 < bd || (d2 == bd && p.id[k] < bid)) {
+                        best = Some((d2, p.id[k], p.kind[k]));
                     }
                 }
                 pixels.push(match best {
@@ -321,7 +302,9 @@ mod tests {
                 p.push(kind, x, 0.25 + 0.5 * j as f64);
             }
         }
-        let r = Raster::of_particles(&p, &domain, 4.0, 0.125);
+        let mut cells = CellList::new(&domain);
+        cells.build(&p.x, &p.y);
+        let r = Raster::of_particles(&p, &cells, &domain, 4.0, 0.125);
         let c = r.comstat();
         assert_relative_eq!(c.biovolume, 1.0);
         assert_relative_eq!(c.mean_thickness, 1.0);

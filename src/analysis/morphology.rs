@@ -147,7 +147,7 @@ impl Morphology {
         m.live_layer = if weight > 0.0 { 2.0 * weighted / weight } else { 0.0 };
         (m.boundary_layer, m.boundary_layer_columns) = boundary_layer(&height, bins, nx, domain);
         let width = channel_width(domain);
-        m.comstat = Raster::of_particles(p, domain, width, pixel).comstat();
+        m.comstat = Raster::of_particles(p, cells, domain, width, pixel).comstat();
         m.live_depth_90 = live_depth(p, domain, 0.9);
         m.blocked = m.max_height >= width - 0.5 / rho.sqrt();
         m

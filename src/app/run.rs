@@ -75,7 +75,7 @@ pub fn morphology_steps(config: &Config) -> Vec<u64> {
 /// (pixels of `pixel` [r_c]), its centre x and the height of its top biomass pixel [r_c].
 fn thickness_csv(sim: &Simulation, pixel: f64) -> String {
     let width = channel_width(&sim.domain);
-    let thickness = Raster::of_particles(&sim.particles, &sim.domain, width, pixel).thickness();
+    let thickness = Raster::of_particles(&sim.particles, &sim.cells(), &sim.domain, width, pixel).thickness();
     let dx = sim.domain.length[0] / thickness.len() as f64;
     let mut csv = String::from("x,thickness\n");
     for (i, t) in thickness.iter().enumerate() {

@@ -30,10 +30,10 @@ pub(super) fn morphology(size: &toml::Table) -> Result<(Vec<Measurement>, Option
             c.run.equilibration = param(size, "settle")?;
             let mut sim = new_sim(&c)?;
             advance_for(&mut sim, param(size, "settle")? + param(size, "grow")?);
-            let width = channel_width(&sim.domain);
+            let (width, cells) = (channel_width(&sim.domain), sim.cells());
             Ok(PIXELS
                 .iter()
-                .map(|&px| Raster::of_particles(&sim.particles, &sim.domain, width, px).comstat())
+                .map(|&px| Raster::of_particles(&sim.particles, &cells, &sim.domain, width, px).comstat())
                 .collect())
         })
         .collect();
