@@ -139,6 +139,15 @@ fn load(spec: &str) -> Result<Config, String> {
     Config::from_toml(&text, spec).map_err(|e| e.to_string())
 }
 
+/// `config` with the `--set` overrides; each key fitted to one of them is told in a warning line.
+fn overridden(config: &Config, set: &[String]) -> Result<Config, String> {
+    let (c, notes) = config.with_overrides_noted(set).map_err(|e| e.to_string())?;
+    for note in notes {
+        eprintln!("warning: {note}");
+    }
+    Ok(c)
+}
+
 fn set_threads(threads: Option<usize>) -> Result<(), String> {
     if let Some(n) = threads {
         if n == 0 {
@@ -158,7 +167,8 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
             let summary = rayon::scope(|_| {
                 resume(&dir, &set, Progress::Auto, rayon::current_num_threads()).map_err(|e| e.to_string())
             })?;
-            let text = std::fs::read_to_string(dir.join("config.toml")).map_err(|e| e.to_string())?;
+            let path = dir.join("config.toml");
+            let text = std::fs::read_to_string(&path).map_err(|e| format!("reading {}: {e}", path.display()))?;
             let c = Config::from_toml(&text, "config.toml").map_err(|e| e.to_string())?;
             if c.output.particles {
                 let panels = render_run(&dir, &panel_steps(&c), 1200)?;
@@ -174,7 +184,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
             if let Some(s) = seed {
                 c.seed = s;
             }
-            let c = c.with_overrides(&set).map_err(|e| e.to_string())?;
+            let c = overridden(&c, &set)?;
             let stem = std::path::Path::new(&config).file_stem().and_then(|s| s.to_str()).unwrap_or("run").to_string();
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(stem));
             // The run loop goes on a worker of the pool, so that each parallel phase of a step is
@@ -203,7 +213,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
         }
         Command::Render { dir, times, width } => {
             let text = std::fs::read_to_string(dir.join("config.toml"))
-                .map_err(|e| format!("{} is not a run directory: {e}", dir.display()))?;
+                .map_err(|e| format!("{} is not a run directory: {e}", dir.join("config.toml").display()))?;
             let c = Config::from_toml(&text, "config.toml").map_err(|e| e.to_string())?;
             let steps = if times.is_empty() {
                 panel_steps(&c)
@@ -225,7 +235,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
             } else {
                 biofilm_dpd::app::paper::reproduce(&out, seeds)?
             };
-            print!("{}", std::fs::read_to_string(&summary).map_err(|e| e.to_string())?);
+            print!("{}", std::fs::read_to_string(&summary).map_err(|e| format!("reading {}: {e}", summary.display()))?);
             println!("wrote {}", summary.display());
             Ok(ExitCode::SUCCESS)
         }
@@ -234,7 +244,7 @@ fn main_inner(cli: Cli) -> Result<ExitCode, String> {
             if seeds == 0 {
                 return Err("invalid --seeds 0: allowed: >= 1".into());
             }
-            let base = load(&config)?.with_overrides(&set).map_err(|e| e.to_string())?;
+            let base = overridden(&load(&config)?, &set)?;
             let axes = grid.iter().map(|g| biofilm_dpd::app::sweep::parse_axis(g)).collect::<Result<Vec<_>, _>>()?;
             let csv = biofilm_dpd::app::sweep::sweep(&base, &axes, seeds, &out)?;
             println!("wrote {} and {}", csv.display(), out.join("phase.png").display());

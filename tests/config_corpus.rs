@@ -5,7 +5,8 @@
 //! The expected substring is the file's first line, `# expect: <substring>`; files that cannot
 //! carry a comment (binary garbage, invalid UTF-8) have a sidecar `FILE.expect` holding it. The
 //! file's own path is blanked out of stderr before the check, so a file name that happens to
-//! contain the key does not make the check pass.
+//! contain the key does not make the check pass. The memory check assumes 24 GiB, whatever this
+//! machine has.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -47,6 +48,7 @@ fn corpus() -> Vec<(PathBuf, String)> {
 /// Runs the binary on `config`, killing it after [`TIMEOUT`]; returns (exit code, stderr).
 fn run(config: &Path, out: &Path) -> (Option<i32>, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_biofilm-dpd"))
+        .env(biofilm_dpd::config::memory::MEMORY_VAR, "24")
         .arg("run")
         .arg(config)
         .arg("--out")

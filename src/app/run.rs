@@ -285,35 +285,48 @@ fn write_lines(path: &Path, header: &str, rows: &[String]) -> std::io::Result<()
     write_atomic(path, text.as_bytes())
 }
 
-/// Renders the outputs at `steps` of run directory `dir` into `dir/panels/<step>.png` (the
-/// Figs. 2-4 and 6 style) and `dir/panels/<step>-biomass.png` (Fig. 5 style); returns the files.
+/// The file stem of a panel at `time` (from inoculation): `t0080` for a whole time, `t0080.500`
+/// otherwise; negative times (during equilibration) as `t-010`.
+pub fn panel_stem(time: f64) -> String {
+    let whole = time.round();
+    if (time - whole).abs() < 1e-6 { format!("t{:04}", whole as i64) } else { format!("t{time:08.3}") }
+}
+
+/// Renders the outputs at `steps` of run directory `dir` into `dir/panels/t<time>.png` (the
+/// Figs. 2-4 and 6 style, named by [`panel_stem`]) and `dir/panels/t<time>-biomass.png` (Fig. 5
+/// style), records each panel's time and step under `panels` in `dir/manifest.json`, and returns
+/// the files.
 pub fn render_run(dir: &Path, steps: &[u64], width_px: u32) -> Result<Vec<PathBuf>, String> {
     use crate::io::output::{read_field, read_particles};
+    use crate::io::provenance::{PanelRecord, record_panels};
     use crate::render::{Frame, render_biomass, render_frame};
     let text = std::fs::read_to_string(dir.join("config.toml"))
-        .map_err(|e| format!("{} is not a run directory: {e}", dir.display()))?;
+        .map_err(|e| format!("{} is not a run directory: {e}", dir.join("config.toml").display()))?;
     let config = Config::from_toml(&text, "config.toml").map_err(|e| e.to_string())?;
     let mut written = Vec::new();
+    let mut records = Vec::new();
+    create_dir(&dir.join("panels")).map_err(|e| e.to_string())?;
     for &step in steps {
         let name = step_file(step);
+        let time = step as f64 * config.dpd.dt - config.run.equilibration;
         let frame = Frame {
             particles: read_particles(&dir.join("particles").join(&name))?,
             field: read_field(&dir.join("fields").join(&name))?,
-            label: format!(
-                "t = {:.0}, k4 = {}, g = {}",
-                step as f64 * config.dpd.dt - config.run.equilibration,
-                config.biofilm.k4,
-                config.dpd.body_force
-            ),
+            label: format!("t = {time:.0}, k4 = {}, g = {}", config.biofilm.k4, config.dpd.body_force),
         };
-        let stem = format!("{step:09}");
-        let panel = dir.join("panels").join(format!("{stem}.png"));
-        let biomass = dir.join("panels").join(format!("{stem}-biomass.png"));
-        std::fs::create_dir_all(dir.join("panels")).map_err(|e| e.to_string())?;
-        render_frame(&frame, &panel, width_px).map_err(|e| e.to_string())?;
-        render_biomass(&frame, &biomass, width_px).map_err(|e| e.to_string())?;
-        written.extend([panel, biomass]);
+        let stem = panel_stem(time);
+        let (panel, biomass) = (format!("{stem}.png"), format!("{stem}-biomass.png"));
+        render_frame(&frame, &dir.join("panels").join(&panel), width_px).map_err(|e| e.to_string())?;
+        render_biomass(&frame, &dir.join("panels").join(&biomass), width_px).map_err(|e| e.to_string())?;
+        written.extend([dir.join("panels").join(&panel), dir.join("panels").join(&biomass)]);
+        records.push(PanelRecord {
+            time,
+            step,
+            panel: format!("panels/{panel}"),
+            biomass: format!("panels/{biomass}"),
+        });
     }
+    record_panels(dir, &records).map_err(|e| e.to_string())?;
     Ok(written)
 }
 

@@ -102,7 +102,7 @@ pub fn plot_sweep(series: &[Series], conditions: &[(&str, &str)], title: &str, p
         }
         root.present().map_err(|e| e.to_string())?;
     }
-    std::fs::rename(&tmp, path).map_err(|e| e.to_string())
+    std::fs::rename(&tmp, path).map_err(|e| format!("writing {}: {e}", path.display()))
 }
 
 /// The two sweeps' plots, `out/trends-k4.png` and `out/trends-flow.png`.

@@ -203,9 +203,9 @@ impl Config {
                 t.is_finite() && t >= 0.0 && t <= r.duration,
                 "output.panel_times",
                 t,
-                "each in [0, run.duration]",
+                &format!("each in [0, run.duration = {}]", r.duration),
             )?;
         }
-        Ok(())
+        super::memory::check(self)
     }
 }

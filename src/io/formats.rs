@@ -283,7 +283,7 @@ pub fn append_xyz_frame(path: &Path, step: u64, frame: &str) -> std::io::Result<
     let mut text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
-        Err(e) => return Err(e),
+        Err(e) => return Err(named(e, "reading", path)),
     };
     text.truncate(xyz_kept_len(&text, step));
     text.push_str(frame);

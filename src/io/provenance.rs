@@ -5,7 +5,8 @@
 //! `git_dirty` (whether that checkout had uncommitted changes; `null` likewise), `config_toml` (the
 //! resolved configuration, [`Config::to_toml`]), `config_hash` (`fnv1a64:<16 hex digits>` of that
 //! text: a stable identity of the configuration, not a security hash), `seed`, `threads` (rayon's
-//! worker count), `start_time` and `end_time` (RFC 3339, UTC), and `command_line`.
+//! worker count), `start_time` and `end_time` (RFC 3339, UTC), `command_line`, and, once panels
+//! are rendered, `panels` (each panel's time, step and files, [`PanelRecord`]).
 
 use crate::config::Config;
 use crate::io::output::write_atomic;
@@ -131,6 +132,49 @@ pub fn write_manifest(dir: &Path, config: &Config, start: SystemTime, end: Syste
     let manifest = Manifest::new(config, start, end);
     write_atomic(&dir.join("manifest.json"), manifest.to_json().as_bytes())?;
     Ok(manifest)
+}
+
+/// One rendered panel as `manifest.json` lists it under `panels`.
+#[derive(Serialize, Clone, Debug, PartialEq)]
+pub struct PanelRecord {
+    /// Time from inoculation [time].
+    pub time: f64,
+    /// The output step it shows (the name of its `fields/` and `particles/` files).
+    pub step: u64,
+    /// The Figs. 2-4 style picture, relative to the run directory.
+    pub panel: String,
+    /// The Fig. 5 style picture, relative to the run directory.
+    pub biomass: String,
+}
+
+/// Adds `panels` to the `panels` list of `dir/manifest.json` (a record of the same step is
+/// replaced; the list stays ordered by step), creating the file with only that list where there
+/// is none; written atomically.
+pub fn record_panels(dir: &Path, panels: &[PanelRecord]) -> std::io::Result<()> {
+    let path = dir.join("manifest.json");
+    let mut manifest = match std::fs::read_to_string(&path) {
+        Ok(text) => serde_json::from_str::<serde_json::Value>(&text).map_err(|e| {
+            std::io::Error::new(std::io::ErrorKind::InvalidData, format!("reading {}: {e}", path.display()))
+        })?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => serde_json::json!({}),
+        Err(e) => return Err(crate::io::output::named(e, "reading", &path)),
+    };
+    let object = manifest.as_object_mut().ok_or_else(|| {
+        std::io::Error::new(std::io::ErrorKind::InvalidData, format!("reading {}: not a JSON object", path.display()))
+    })?;
+    let mut list: Vec<serde_json::Value> = match object.remove("panels") {
+        Some(serde_json::Value::Array(items)) => items,
+        _ => Vec::new(),
+    };
+    for p in panels {
+        list.retain(|item| item.get("step").and_then(|s| s.as_u64()) != Some(p.step));
+        list.push(serde_json::to_value(p).expect("a panel record serialises"));
+    }
+    list.sort_by_key(|item| item.get("step").and_then(|s| s.as_u64()).unwrap_or(0));
+    object.insert("panels".into(), serde_json::Value::Array(list));
+    let mut text = serde_json::to_string_pretty(&manifest).expect("JSON serialises");
+    text.push('\n');
+    write_atomic(&path, text.as_bytes())
 }
 
 #[cfg(test)]

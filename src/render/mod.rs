@@ -20,6 +20,7 @@ use std::path::{Path, PathBuf};
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 pub use crate::particles::ParticleKind as Kind;
 
@@ -216,8 +217,8 @@ pub fn render_frame(frame: &Frame, path: &Path, width_px: u32) -> Result<(), Ren
 ///
 /// Only biofilm particles are drawn, as discs of radius [`PARTICLE_RADIUS`] on white, coloured
 /// by `c_b / max c_b` (maximum over the frame's biofilm particles) with [`biomass_color`];
-/// a colour bar (low at the bottom) sits to the right of the domain, whose outline is drawn
-/// in grey. The picture is `width_px` wide, the domain taking [`biomass_domain_width`] of it.
+/// a colour bar (low at the bottom, ticked in c_b from 0 to that maximum, labelled `c_b`) sits
+/// to the right of the domain, whose outline is drawn in grey. The picture is `width_px` wide, the domain taking [`biomass_domain_width`] of it.
 pub fn render_biomass(frame: &Frame, path: &Path, width_px: u32) -> Result<(), RenderError> {
     validate(frame, path, width_px)?;
     let domain_w = biomass_domain_width(width_px);
@@ -237,7 +238,7 @@ pub fn render_biomass(frame: &Frame, path: &Path, width_px: u32) -> Result<(), R
         }
         let outline = [(0, 0), (domain_w as i32 - 1, map.height_px as i32 - 1)];
         area.draw(&Rectangle::new(outline, RGBColor(150, 150, 150).stroke_width(1)))?;
-        draw_colour_bar(area, domain_w, width_px, map.height_px)?;
+        draw_colour_bar(area, domain_w, width_px, map.height_px, c_max, &map)?;
         draw_label(area, &frame.label, &map, &BLACK);
         Ok(())
     })
@@ -246,7 +247,22 @@ pub fn render_biomass(frame: &Frame, path: &Path, width_px: u32) -> Result<(), R
 /// Width in pixels of the domain part of a [`render_biomass`] picture `width_px` wide; the
 /// rest holds the colour bar.
 pub fn biomass_domain_width(width_px: u32) -> u32 {
-    width_px - (width_px / 12).max(8)
+    width_px - (width_px / 8).max(24)
+}
+
+/// Tick values of the biomass colour bar for a frame whose largest c_b is `c_max`: the multiples
+/// of a 1-2-5 step from 0 up to `c_max`, 3 to 6 of them; just 0 when `c_max` is not positive.
+pub fn colour_bar_ticks(c_max: f64) -> Vec<f64> {
+    if !(c_max > 0.0 && c_max.is_finite()) {
+        return vec![0.0];
+    }
+    let magnitude = 10f64.powf((c_max / 4.0).log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * magnitude)
+        .find(|s| c_max / s <= 5.0 + 1e-9)
+        .expect("10 x magnitude > c_max / 4 always fits");
+    (0..).map(|k| k as f64 * step).take_while(|t| *t <= c_max * (1.0 + 1e-9)).collect()
 }
 
 /// Colour of the particle phase `kind` in [`render_frame`].
@@ -502,10 +518,19 @@ fn write_png_atomic(path: &Path, size: (u32, u32), draw: impl FnOnce(&Area) -> D
 }
 
 /// Colour bar for [`render_biomass`]: a vertical [`biomass_color`] gradient (low at the
-/// bottom) with a black outline, centred in the strip right of `domain_w`.
-fn draw_colour_bar(area: &Area, domain_w: u32, width_px: u32, height_px: u32) -> DrawResult {
+/// bottom) with a black outline in the strip right of `domain_w`, ticks at
+/// [`colour_bar_ticks`] of `c_max` with their values, and the label `c_b` above it. Text needs
+/// a font as in [`draw_label`]; without one the bar keeps its ticks.
+fn draw_colour_bar(
+    area: &Area,
+    domain_w: u32,
+    width_px: u32,
+    height_px: u32,
+    c_max: f64,
+    map: &PixelMap,
+) -> DrawResult {
     let strip = (width_px - domain_w) as i32;
-    let (left, right) = (domain_w as i32 + strip / 3, width_px as i32 - strip / 3);
+    let (left, right) = (domain_w as i32 + strip / 6, domain_w as i32 + strip / 6 + (strip / 5).max(4));
     let (top, bottom) = (height_px as i32 / 10, height_px as i32 * 9 / 10);
     let span = (bottom - top).max(1) as f64;
     for row in top..=bottom {
@@ -513,7 +538,22 @@ fn draw_colour_bar(area: &Area, domain_w: u32, width_px: u32, height_px: u32) ->
         let rect = [(left, row), (right, row + 1)];
         area.draw(&Rectangle::new(rect, biomass_color(t).filled()))?;
     }
-    area.draw(&Rectangle::new([(left, top), (right, bottom + 1)], BLACK.stroke_width(1)))
+    area.draw(&Rectangle::new([(left, top), (right, bottom + 1)], BLACK.stroke_width(1)))?;
+    let size = (0.7 * map.px_per_rc).clamp(8.0, 0.08 * height_px as f64 + 8.0);
+    let tick = (strip / 20).max(3);
+    let scale = if c_max > 0.0 && c_max.is_finite() { c_max } else { 1.0 };
+    let ticks = colour_bar_ticks(c_max);
+    let step = ticks.get(1).copied().unwrap_or(1.0);
+    let decimals = (-step.log10().floor()).max(0.0) as usize;
+    for value in ticks {
+        let row = bottom - (value / scale * span).round() as i32;
+        area.draw(&PathElement::new([(right, row), (right + tick, row)], BLACK.stroke_width(1)))?;
+        let style = ("sans-serif", size).into_font().color(&BLACK).pos(Pos::new(HPos::Left, VPos::Center));
+        let _ = area.draw(&Text::new(format!("{value:.decimals$}"), (right + tick + 3, row), style));
+    }
+    let style = ("sans-serif", size).into_font().color(&BLACK).pos(Pos::new(HPos::Center, VPos::Bottom));
+    let _ = area.draw(&Text::new("c_b".to_string(), ((left + right) / 2, top - 4), style));
+    Ok(())
 }
 
 /// Writes `label` in the top-left corner, about 0.9 `r_c` high. Text needs a system

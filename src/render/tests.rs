@@ -231,3 +231,20 @@ fn write_sample_pngs() {
     render_frame(&frame, &dir.join("sample.png"), 1200).unwrap();
     render_biomass(&frame, &dir.join("sample_biomass.png"), 1200).unwrap();
 }
+
+#[test]
+fn colour_bar_ticks_are_round_and_span_the_maximum() {
+    let close = |a: &[f64], b: &[f64]| a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12);
+    assert!(close(&colour_bar_ticks(1.0), &[0.0, 0.2, 0.4, 0.6, 0.8, 1.0]));
+    assert!(close(&colour_bar_ticks(0.87), &[0.0, 0.2, 0.4, 0.6, 0.8]));
+    assert!(close(&colour_bar_ticks(0.3), &[0.0, 0.1, 0.2, 0.3]));
+    assert!(close(&colour_bar_ticks(12.0), &[0.0, 5.0, 10.0]));
+    assert_eq!(colour_bar_ticks(0.0), vec![0.0]);
+    assert_eq!(colour_bar_ticks(f64::NAN), vec![0.0]);
+    for k in 1..2000 {
+        let c = k as f64 * 0.0137;
+        let t = colour_bar_ticks(c);
+        assert!((3..=6).contains(&t.len()), "{c}: {t:?}");
+        assert!(*t.last().unwrap() <= c * (1.0 + 1e-9));
+    }
+}
