@@ -59,7 +59,7 @@ def _pandas(wanted: Optional[bool]) -> Any:
     if wanted is False:
         return None
     try:
-        import pandas
+        import pandas  # type: ignore[import-untyped,unused-ignore]
     except ImportError:
         if wanted:
             raise

@@ -137,8 +137,8 @@ impl PySimulation {
     /// changes as `--set` takes on resume (only `run.duration` and `output.*` may change).
     /// It continues bit for bit: N steps, a checkpoint and M more equal N + M steps straight.
     #[staticmethod]
-    #[pyo3(signature = (path, threads = 1, overrides = Vec::new()))]
-    fn resume(py: Python<'_>, path: PathBuf, threads: usize, overrides: Vec<String>) -> PyResult<Self> {
+    #[pyo3(signature = (path, threads = 1, overrides = None))]
+    fn resume(py: Python<'_>, path: PathBuf, threads: usize, overrides: Option<Vec<String>>) -> PyResult<Self> {
         check_threads(threads)?;
         let file = if path.is_dir() { path.join("checkpoint.json") } else { path.clone() };
         let text = std::fs::read_to_string(&file).map_err(|e| {
@@ -147,7 +147,7 @@ impl PySimulation {
         let checkpoint: Checkpoint = serde_json::from_str(&text)
             .map_err(|e| value_error(format!("invalid checkpoint {}: {e}", file.display())))?;
         let stored = Config::from_toml(&checkpoint.config, "checkpoint").map_err(value_error)?;
-        let config = stored.with_overrides(&overrides).map_err(value_error)?;
+        let config = stored.with_overrides(&overrides.unwrap_or_default()).map_err(value_error)?;
         let sim = py.detach(|| checkpoint.restore(&config)).map_err(value_error)?;
         let Checkpoint { observables, fragments, morphology, .. } = checkpoint;
         Ok(PySimulation::wrap(sim, threads, observables, fragments, morphology))
