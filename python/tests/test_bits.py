@@ -115,3 +115,10 @@ def test_particles_are_a_snapshot(straight):
     assert list(p) == ["id", "kind", *bd.FLOAT_FIELDS]
     assert np.array_equal(p["id"], np.arange(len(sim), dtype=np.uint32))
     assert p["kind"].dtype == np.uint8 and p["id"].dtype == np.uint32
+
+
+def test_observables_are_the_csv_columns(straight):
+    obs = straight.observables()
+    assert list(obs) == list(bd.OBSERVABLES_COLUMNS)
+    assert obs["step"] == straight.step and obs["time"] == straight.time
+    assert isinstance(obs["biofilm_count"], int) and isinstance(obs["temperature"], float)
