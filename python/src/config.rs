@@ -197,6 +197,11 @@ impl PyConfig {
         self.clone()
     }
 
+    /// Pickles as its TOML (for multiprocessing and copies across processes).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        Ok((py.get_type::<PyConfig>().getattr("from_str")?, (self.inner.to_toml(),)))
+    }
+
     fn __copy__(&self) -> Self {
         self.clone()
     }

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 import re
 
 import pytest
@@ -106,3 +107,4 @@ def test_config_values_and_round_trip(tmp_path):
     assert bd.Config.from_toml(path) == other == bd.Config.from_str(other.to_toml())
     assert bd.Config.load(str(path)) == other
     assert "dpd.dt=0.01" in repr(cfg)
+    assert pickle.loads(pickle.dumps(other)) == other
