@@ -37,10 +37,13 @@ def test_out_of_range_is_the_cli_message(cli):
 
 def test_values_that_must_change_together():
     cfg = bd.Config.preset("fig2")
-    with pytest.raises(ValueError, match="output.panel_times"):
-        cfg["run.duration"] = 2
-    cfg.update({"run.duration": 2, "output.panel_times": []})
-    assert cfg["run.duration"] == 2.0 and cfg["output.panel_times"] == []
+    # sigma^2 = 2 gamma kbt (fluctuation-dissipation): neither changes alone.
+    with pytest.raises(ValueError, match="dpd.sigma"):
+        cfg["dpd.gamma"] = 8.0
+    cfg.update({"dpd.gamma": 8.0, "dpd.sigma": 4.0})
+    assert cfg["dpd.gamma"] == 8.0 and cfg["dpd.sigma"] == 4.0
+    cfg.update([("run.duration", 2), ("output.panel_times", [1.5])])
+    assert cfg["run.duration"] == 2.0 and cfg["output.panel_times"] == [1.5]
 
 
 def test_unknown_key(cli):
