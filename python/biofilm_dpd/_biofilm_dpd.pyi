@@ -76,7 +76,10 @@ class Config:
         result, so keys that must change together can. On error nothing changes."""
     def __getitem__(self, key: str, /) -> Any:
         """The value at a dotted key: float, int, bool, str or list (a section as a dict)."""
-    def __setitem__(self, key: str, value: _Value, /) -> None: ...
+    def __setitem__(self, key: str, value: _Value, /) -> None:
+        """Sets a dotted key as ``--set key=value`` does (``ValueError`` with the command line's
+        message when out of range, ``KeyError`` when unknown); a key fitted to it (panel times
+        past a shorter ``run.duration``) is told in a ``UserWarning``."""
     def __contains__(self, key: str, /) -> bool: ...
     def __eq__(self, value: object, /) -> bool: ...
     def __reduce__(self) -> Tuple[Any, Tuple[str]]:

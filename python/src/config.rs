@@ -3,7 +3,7 @@
 
 use biofilm_dpd::config::Config;
 use biofilm_dpd::config::presets::{PRESETS, preset};
-use pyo3::exceptions::{PyFileNotFoundError, PyKeyError, PyOSError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyFileNotFoundError, PyKeyError, PyOSError, PyTypeError, PyUserWarning, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
@@ -128,13 +128,22 @@ pub struct PyConfig {
 }
 
 impl PyConfig {
-    /// Applies `key=value` changes through `Config::with_overrides` (the `--set` path): an
-    /// unknown key is a `KeyError` with the library's message, any other error a `ValueError`.
+    /// Applies `key=value` changes through `Config::with_overrides_noted` (the `--set` path): an
+    /// unknown key is a `KeyError` with the library's message, any other error a `ValueError`;
+    /// each key fitted to a changed one (panel times past a shorter `run.duration`, say) is told
+    /// in a `UserWarning`, as the command line tells it in a `warning:` line.
     fn set_all(&mut self, items: Vec<(String, Bound<'_, PyAny>)>) -> PyResult<()> {
         let texts = items.iter().map(|(k, v)| set_item_text(k, v)).collect::<PyResult<Vec<_>>>()?;
         let unknown = items.iter().find(|(k, _)| k.contains('=') || lookup(&self.inner, k).is_none());
-        match (self.inner.with_overrides(&texts), unknown) {
-            (Ok(c), None) => {
+        match (self.inner.with_overrides_noted(&texts), unknown) {
+            (Ok((c, notes)), None) => {
+                let py = items.first().map(|(_, v)| v.py());
+                if let Some(py) = py {
+                    for note in notes {
+                        let message = std::ffi::CString::new(note).expect("a note has no NUL");
+                        PyErr::warn(py, &py.get_type::<PyUserWarning>(), &message, 1)?;
+                    }
+                }
                 self.inner = c;
                 Ok(())
             }

@@ -46,6 +46,16 @@ def test_values_that_must_change_together():
     assert cfg["run.duration"] == 2.0 and cfg["output.panel_times"] == [1.5]
 
 
+def test_a_shorter_run_drops_late_panel_times_with_the_cli_warning(cli):
+    cfg = bd.Config.preset("fig2")
+    with pytest.warns(UserWarning) as caught:
+        cfg["run.duration"] = 100
+    assert cfg["output.panel_times"] == [40.0, 80.0]
+    assert len(caught) == 1
+    message = str(caught[0].message)
+    assert message.startswith("output.panel_times 120.0, 160.0 lie past run.duration = 100"), message
+
+
 def test_unknown_key(cli):
     cfg = bd.Config.preset("fig2")
     with pytest.raises(KeyError) as e:
