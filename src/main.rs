@@ -2,7 +2,7 @@
 
 use biofilm_dpd::app::run::{Progress, panel_steps, render_run, resume, run};
 use biofilm_dpd::config::Config;
-use biofilm_dpd::config::presets::{PRESETS, preset};
+use biofilm_dpd::config::presets::PRESETS;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -126,17 +126,7 @@ enum Command {
 
 /// A preset by name, or a TOML file by path.
 fn load(spec: &str) -> Result<Config, String> {
-    if let Some(c) = preset(spec) {
-        return Ok(c);
-    }
-    let path = std::path::Path::new(spec);
-    if !path.exists() {
-        let names: Vec<&str> = PRESETS.iter().map(|p| p.0).collect();
-        return Err(format!("unknown preset or missing file {spec:?}; presets: {}", names.join(", ")));
-    }
-    let text = std::fs::read(path).map_err(|e| format!("cannot read {spec}: {e}"))?;
-    let text = String::from_utf8(text).map_err(|_| format!("invalid config {spec}: not UTF-8 text"))?;
-    Config::from_toml(&text, spec).map_err(|e| e.to_string())
+    biofilm_dpd::config::presets::load(spec).map_err(|e| e.to_string())
 }
 
 /// `config` with the `--set` overrides; each key fitted to one of them is told in a warning line.

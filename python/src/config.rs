@@ -2,7 +2,7 @@
 //! changed by dotted key through the same path as its `--set key=value`.
 
 use biofilm_dpd::config::Config;
-use biofilm_dpd::config::presets::{PRESETS, preset};
+use biofilm_dpd::config::presets::{LoadError, PRESETS, load, preset, read_file, unknown_preset};
 use pyo3::exceptions::{PyFileNotFoundError, PyKeyError, PyOSError, PyTypeError, PyUserWarning, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -12,24 +12,14 @@ pub(crate) fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
-/// The command line's message for a name that is neither a preset nor a file.
-fn unknown_preset(spec: &str) -> PyErr {
-    let names: Vec<&str> = PRESETS.iter().map(|p| p.0).collect();
-    PyValueError::new_err(format!("unknown preset or missing file {spec:?}; presets: {}", names.join(", ")))
-}
-
-/// Reads the TOML file `path` as the command line does; errors name the path.
-fn read_file(path: &str) -> PyResult<Config> {
-    let bytes = std::fs::read(path).map_err(|e| {
-        let message = format!("cannot read {path}: {e}");
-        if e.kind() == std::io::ErrorKind::NotFound {
-            PyFileNotFoundError::new_err(message)
-        } else {
-            PyOSError::new_err(message)
-        }
-    })?;
-    let text = String::from_utf8(bytes).map_err(|_| value_error(format!("invalid config {path}: not UTF-8 text")))?;
-    Config::from_toml(&text, path).map_err(value_error)
+/// A load error as the Python exception of its kind, with the library's one-line message.
+fn load_error(e: LoadError) -> PyErr {
+    match e {
+        LoadError::UnknownPreset(m) => PyValueError::new_err(m),
+        LoadError::NotFound(m) => PyFileNotFoundError::new_err(m),
+        LoadError::Unreadable(m) => PyOSError::new_err(m),
+        LoadError::Invalid(e) => value_error(e),
+    }
 }
 
 /// The TOML value at dotted `key` of `config`, if the key exists.
@@ -165,20 +155,17 @@ impl PyConfig {
     /// The preset called `name` (see `presets()`); `ValueError` naming the presets otherwise.
     #[staticmethod]
     fn preset(name: &str) -> PyResult<Self> {
-        preset(name).map(|inner| PyConfig { inner }).ok_or_else(|| unknown_preset(name))
+        match preset(name) {
+            Some(inner) => Ok(PyConfig { inner }),
+            None => Err(load_error(unknown_preset(name))),
+        }
     }
 
     /// A preset by name, or else a TOML file by path: the command line's `CONFIG` argument,
     /// with its errors.
     #[staticmethod]
     fn load(spec: &str) -> PyResult<Self> {
-        if let Some(inner) = preset(spec) {
-            return Ok(PyConfig { inner });
-        }
-        if !std::path::Path::new(spec).exists() {
-            return Err(unknown_preset(spec));
-        }
-        read_file(spec).map(|inner| PyConfig { inner })
+        load(spec).map(|inner| PyConfig { inner }).map_err(load_error)
     }
 
     /// The TOML file at `path` (keys left out take their defaults), validated.
@@ -186,7 +173,7 @@ impl PyConfig {
     /// contents (the message names the path, the line and the key).
     #[staticmethod]
     fn from_toml(path: std::path::PathBuf) -> PyResult<Self> {
-        read_file(&path.to_string_lossy()).map(|inner| PyConfig { inner })
+        read_file(&path).map(|inner| PyConfig { inner }).map_err(load_error)
     }
 
     /// A TOML document given as text; `source` names it in error messages.

@@ -141,11 +141,10 @@ impl PySimulation {
     fn resume(py: Python<'_>, path: PathBuf, threads: usize, overrides: Option<Vec<String>>) -> PyResult<Self> {
         check_threads(threads)?;
         let file = if path.is_dir() { path.join("checkpoint.json") } else { path.clone() };
-        let text = std::fs::read_to_string(&file).map_err(|e| {
-            io_error(e.kind(), format!("cannot resume {}: cannot read {} ({e})", path.display(), file.display()))
+        let checkpoint = Checkpoint::read(&file).map_err(|e| match e.kind() {
+            std::io::ErrorKind::InvalidData => value_error(e),
+            kind => io_error(kind, format!("cannot resume {}: {e}", path.display())),
         })?;
-        let checkpoint: Checkpoint = serde_json::from_str(&text)
-            .map_err(|e| value_error(format!("invalid checkpoint {}: {e}", file.display())))?;
         let stored = Config::from_toml(&checkpoint.config, "checkpoint").map_err(value_error)?;
         let config = stored.with_overrides(&overrides.unwrap_or_default()).map_err(value_error)?;
         let sim = py.detach(|| checkpoint.restore(&config)).map_err(value_error)?;

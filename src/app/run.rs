@@ -122,10 +122,8 @@ pub fn resume(
     progress: Progress,
     threads: usize,
 ) -> Result<RunSummary, Box<dyn std::error::Error>> {
-    let text = std::fs::read_to_string(out.join("checkpoint.json"))
-        .map_err(|e| format!("cannot resume {}: no checkpoint.json ({e})", out.display()))?;
-    let checkpoint: Checkpoint = serde_json::from_str(&text)
-        .map_err(|e| format!("invalid checkpoint {}: {e}", out.join("checkpoint.json").display()))?;
+    let checkpoint =
+        Checkpoint::read(&out.join("checkpoint.json")).map_err(|e| format!("cannot resume {}: {e}", out.display()))?;
     let stored = Config::from_toml(&checkpoint.config, "checkpoint")?;
     let config = stored.with_overrides(overrides)?;
     let sim = checkpoint.restore(&config)?;

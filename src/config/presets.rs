@@ -1,7 +1,68 @@
 //! Built-in configurations: the equilibrium box, the paper channel, and the figure runs of
-//! Sec. III.A. Times are DPD time units, counted from inoculation.
+//! Sec. III.A; and [`load`], a configuration by preset name or TOML path (what the command line
+//! and the Python package take). Times are DPD time units, counted from inoculation.
 
-use crate::config::{BoxKind, Config, InitialFlow};
+use crate::config::{BoxKind, Config, ConfigError, InitialFlow};
+use std::fmt;
+use std::path::Path;
+
+/// Why [`load`] or [`read_file`] gave no configuration; each message is one line naming the
+/// spec or path.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LoadError {
+    /// Neither a preset nor an existing file (the message lists the presets).
+    UnknownPreset(String),
+    /// A file that does not exist.
+    NotFound(String),
+    /// A file that exists but cannot be read.
+    Unreadable(String),
+    /// Contents that are not a valid configuration.
+    Invalid(ConfigError),
+}
+
+impl fmt::Display for LoadError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            LoadError::UnknownPreset(m) | LoadError::NotFound(m) | LoadError::Unreadable(m) => write!(f, "{m}"),
+            LoadError::Invalid(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for LoadError {}
+
+/// The preset called `spec`, or else the TOML file at path `spec`.
+pub fn load(spec: &str) -> Result<Config, LoadError> {
+    if let Some(c) = preset(spec) {
+        return Ok(c);
+    }
+    if !Path::new(spec).exists() {
+        return Err(unknown_preset(spec));
+    }
+    read_file(Path::new(spec))
+}
+
+/// The error for `spec`, neither a preset nor a file: it lists the presets of [`PRESETS`].
+pub fn unknown_preset(spec: &str) -> LoadError {
+    let names: Vec<&str> = PRESETS.iter().map(|p| p.0).collect();
+    LoadError::UnknownPreset(format!("unknown preset or missing file {spec:?}; presets: {}", names.join(", ")))
+}
+
+/// The TOML file at `path` (keys left out take their defaults), validated.
+pub fn read_file(path: &Path) -> Result<Config, LoadError> {
+    let spec = path.display();
+    let bytes = std::fs::read(path).map_err(|e| {
+        let message = format!("cannot read {spec}: {e}");
+        if e.kind() == std::io::ErrorKind::NotFound {
+            LoadError::NotFound(message)
+        } else {
+            LoadError::Unreadable(message)
+        }
+    })?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| LoadError::Invalid(ConfigError(format!("invalid config {spec}: not UTF-8 text"))))?;
+    Config::from_toml(&text, &spec.to_string()).map_err(LoadError::Invalid)
+}
 
 /// Name and one-line description of every preset.
 pub const PRESETS: &[(&str, &str)] = &[
@@ -81,5 +142,16 @@ mod tests {
             preset(name).unwrap().validate().unwrap_or_else(|e| panic!("{name}: {e}"));
         }
         assert!(preset("nope").is_none());
+    }
+
+    #[test]
+    fn load_takes_a_preset_or_a_path_and_names_what_failed() {
+        assert_eq!(load("fig2").unwrap(), preset("fig2").unwrap());
+        let e = load("nope").unwrap_err();
+        assert!(matches!(e, LoadError::UnknownPreset(_)));
+        assert!(e.to_string().ends_with(&PRESETS.iter().map(|p| p.0).collect::<Vec<_>>().join(", ")), "{e}");
+        let missing = Path::new("/nonexistent/run.toml");
+        let e = read_file(missing).unwrap_err();
+        assert!(matches!(e, LoadError::NotFound(_)) && e.to_string().contains("/nonexistent/run.toml"), "{e}");
     }
 }

@@ -65,6 +65,16 @@ fn bits(v: &[f64]) -> Vec<u64> {
 const ADDED_FIELDS: &[&str] = &["laps_behind"];
 
 impl Checkpoint {
+    /// Reads the checkpoint file `file`. A file that cannot be read keeps its error kind
+    /// (`NotFound`, ...); one that is not a checkpoint is `InvalidData`; both messages name the
+    /// file.
+    pub fn read(file: &std::path::Path) -> std::io::Result<Checkpoint> {
+        let text = std::fs::read_to_string(file).map_err(|e| crate::io::output::named(e, "reading", file))?;
+        serde_json::from_str(&text).map_err(|e| {
+            std::io::Error::new(std::io::ErrorKind::InvalidData, format!("invalid checkpoint {}: {e}", file.display()))
+        })
+    }
+
     /// The checkpoint of `sim`, with the observables rows written so far.
     pub fn of(
         sim: &Simulation,
