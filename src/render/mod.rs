@@ -218,7 +218,8 @@ pub fn render_frame(frame: &Frame, path: &Path, width_px: u32) -> Result<(), Ren
 /// Only biofilm particles are drawn, as discs of radius [`PARTICLE_RADIUS`] on white, coloured
 /// by `c_b / max c_b` (maximum over the frame's biofilm particles) with [`biomass_color`];
 /// a colour bar (low at the bottom, ticked in c_b from 0 to that maximum, labelled `c_b`) sits
-/// to the right of the domain, whose outline is drawn in grey. The picture is `width_px` wide, the domain taking [`biomass_domain_width`] of it.
+/// to the right of the domain, whose outline is drawn in grey. The picture is `width_px` wide,
+/// the domain taking [`biomass_domain_width`] of it.
 pub fn render_biomass(frame: &Frame, path: &Path, width_px: u32) -> Result<(), RenderError> {
     validate(frame, path, width_px)?;
     let domain_w = biomass_domain_width(width_px);
