@@ -3,7 +3,7 @@
 //! driver's schedule, snapshots as numpy arrays, and checkpoints the command line resumes.
 
 use crate::config::{PyConfig, value_error};
-use biofilm_dpd::analysis::fields::{Bin, FieldAccumulator};
+use biofilm_dpd::analysis::fields::{BIN_VALUES, FieldAccumulator};
 use biofilm_dpd::analysis::fragments::FragmentTracker;
 use biofilm_dpd::analysis::observables::Observables;
 use biofilm_dpd::config::Config;
@@ -20,22 +20,6 @@ use std::path::PathBuf;
 
 /// Steps advanced between checks for Ctrl-C (a few milliseconds of the paper channel).
 const INTERRUPT_EVERY: u64 = 50;
-
-/// One averaged value of a field bin.
-type BinValue = fn(&Bin) -> f64;
-
-/// The averaged columns of a field bin, by the names of `fields/<step>.csv`.
-const FIELD_COLUMNS: [(&str, BinValue); 9] = [
-    ("count", |b| b.count),
-    ("density", |b| b.density),
-    ("vx", |b| b.vx),
-    ("vy", |b| b.vy),
-    ("c_s", |b| b.c_s),
-    ("c_b", |b| b.c_b),
-    ("frac_fluid", |b| b.frac_fluid),
-    ("frac_biofilm", |b| b.frac_biofilm),
-    ("frac_wall", |b| b.frac_wall),
-];
 
 /// An I/O error as the Python exception of its kind, with its message (which names the path).
 fn io_error(kind: std::io::ErrorKind, message: String) -> PyErr {
@@ -247,7 +231,7 @@ impl PySimulation {
         let bins = acc.mean();
         acc.clear();
         let d = PyDict::new(py);
-        for (name, get) in FIELD_COLUMNS {
+        for (name, get) in BIN_VALUES {
             let grid = Array2::from_shape_vec((ny, nx), bins.iter().map(get).collect()).expect("ny x nx bins");
             d.set_item(name, grid.into_pyarray(py))?;
         }

@@ -70,6 +70,23 @@ pub struct Bin {
     pub frac_wall: f64,
 }
 
+/// One averaged value of a bin.
+pub type BinValue = fn(&Bin) -> f64;
+
+/// The averaged values of a bin by their [`HEADER`] names (the columns after ix, iy, x, y), for
+/// readers that want them by name.
+pub const BIN_VALUES: [(&str, BinValue); 9] = [
+    ("count", |b| b.count),
+    ("density", |b| b.density),
+    ("vx", |b| b.vx),
+    ("vy", |b| b.vy),
+    ("c_s", |b| b.c_s),
+    ("c_b", |b| b.c_b),
+    ("frac_fluid", |b| b.frac_fluid),
+    ("frac_biofilm", |b| b.frac_biofilm),
+    ("frac_wall", |b| b.frac_wall),
+];
+
 impl FieldAccumulator {
     /// `nx` x `ny` bins covering the whole `domain`.
     pub fn new(domain: &Domain, nx: usize, ny: usize) -> FieldAccumulator {
@@ -185,4 +202,15 @@ pub fn bins_csv(bins: &[Bin]) -> String {
         ));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bin_values_are_the_header_columns_after_the_position() {
+        let names: Vec<&str> = BIN_VALUES.iter().map(|(name, _)| *name).collect();
+        assert_eq!(names, HEADER.split(',').skip(4).collect::<Vec<_>>());
+    }
 }

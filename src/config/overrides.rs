@@ -44,28 +44,31 @@ fn fit_followers(table: &mut toml::Table, set: &[String]) -> Vec<String> {
     let duration = number(table.get("run").and_then(|r| r.get("duration")));
     let output = table.get_mut("output").and_then(|o| o.as_table_mut());
     let (Some(duration), Some(output)) = (duration, output) else { return notes };
-    if is_set("run.duration") && !is_set("output.panel_times") {
-        if let Some(toml::Value::Array(times)) = output.get_mut("panel_times") {
-            let late: Vec<String> =
-                times.iter().filter(|t| number(Some(t)).is_some_and(|t| t > duration)).map(|t| t.to_string()).collect();
-            if !late.is_empty() {
-                times.retain(|t| number(Some(t)).is_none_or(|t| t <= duration));
-                notes.push(format!(
-                    "output.panel_times {} lie past run.duration = {duration} and are dropped (set output.panel_times to choose others)",
-                    late.join(", ")
-                ));
-            }
+    if is_set("run.duration")
+        && !is_set("output.panel_times")
+        && let Some(toml::Value::Array(times)) = output.get_mut("panel_times")
+    {
+        let late: Vec<String> =
+            times.iter().filter(|t| number(Some(t)).is_some_and(|t| t > duration)).map(|t| t.to_string()).collect();
+        if !late.is_empty() {
+            times.retain(|t| number(Some(t)).is_none_or(|t| t <= duration));
+            notes.push(format!(
+                "output.panel_times {} lie past run.duration = {duration} and are dropped (set output.panel_times to choose others)",
+                late.join(", ")
+        ));
         }
     }
     let interval = number(output.get("interval"));
     let morphology = number(output.get("morphology_interval"));
-    if let (Some(interval), Some(morphology)) = (interval, morphology) {
-        if is_set("output.interval") && !is_set("output.morphology_interval") && morphology > interval {
-            output.insert("morphology_interval".into(), toml::Value::Float(interval));
-            notes.push(format!(
-                "output.morphology_interval = {morphology} exceeds output.interval = {interval}: morphology rows now come with the outputs (set output.morphology_interval to choose)"
-            ));
-        }
+    if let (Some(interval), Some(morphology)) = (interval, morphology)
+        && is_set("output.interval")
+        && !is_set("output.morphology_interval")
+        && morphology > interval
+    {
+        output.insert("morphology_interval".into(), toml::Value::Float(interval));
+        notes.push(format!(
+            "output.morphology_interval = {morphology} exceeds output.interval = {interval}: morphology rows now come with the outputs (set output.morphology_interval to choose)"
+        ));
     }
     notes
 }
