@@ -55,7 +55,7 @@ fn fit_followers(table: &mut toml::Table, set: &[String]) -> Vec<String> {
             notes.push(format!(
                 "output.panel_times {} lie past run.duration = {duration} and are dropped (set output.panel_times to choose others)",
                 late.join(", ")
-        ));
+            ));
         }
     }
     let interval = number(output.get("interval"));
